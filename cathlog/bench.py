@@ -1,0 +1,88 @@
+"""``cathlog bench NAME``: measured speeds, printed side by side from one run.
+
+These machines are noisy, so each benchmark interleaves its variants in rounds and reports the
+median of each and their ratio, measured in the same process, never an absolute target in a test.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from cathlog import constants as K
+from cathlog.errors import ConfigError
+
+BENCHMARKS = ("sim",)
+
+
+@dataclass(frozen=True)
+class BenchConfig:
+    name: str  # which benchmark
+    phantom: str = K.DEFAULT_PHANTOM
+    steps: int = 2000  # env steps per variant per round
+    rounds: int = 3  # interleaved rounds; the median is reported
+
+    def __post_init__(self) -> None:
+        if self.name not in BENCHMARKS:
+            raise ConfigError(
+                f"unknown benchmark {self.name!r}; choose one of {', '.join(BENCHMARKS)}"
+            )
+        if self.steps < 10 or self.rounds < 1:
+            raise ConfigError("--steps must be >= 10 and --rounds >= 1")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    d = BenchConfig("sim")
+    parser.add_argument("name", choices=BENCHMARKS, help="what to measure")
+    parser.add_argument("--phantom", default=d.phantom, help="phantom (default: %(default)s)")
+    parser.add_argument("--steps", type=int, default=d.steps, help="steps per variant per round")
+    parser.add_argument("--rounds", type=int, default=d.rounds, help="interleaved rounds")
+
+
+def main(args: argparse.Namespace) -> int:
+    config = BenchConfig(args.name, args.phantom, args.steps, args.rounds)
+    if config.name == "sim":
+        for line in bench_sim(config):
+            print(line)
+    return 0
+
+
+def steps_per_second(env, actions: np.ndarray, per_step: Callable[[], object] | None) -> float:
+    """Env steps/s over ``actions`` (resetting at episode ends), calling ``per_step`` each step."""
+    env.reset(seed=0)
+    start = time.perf_counter()
+    for a in actions:
+        _, _, terminated, truncated, _ = env.step(a)
+        if per_step is not None:
+            per_step()
+        if terminated or truncated:
+            env.reset()
+    return len(actions) / (time.perf_counter() - start)
+
+
+def bench_sim(config: BenchConfig) -> list[str]:
+    """Physics-only vs rendered env steps/s at the default resolution, on one core."""
+    from cathlog.sim.env import BifurcationNavEnv
+
+    env = BifurcationNavEnv(phantom=config.phantom)
+    actions = np.random.default_rng(0).uniform(-1, 1, (config.steps, 2)).astype(np.float32)
+    physics, rendered = [], []
+    for _ in range(config.rounds):
+        physics.append(steps_per_second(env, actions, None))
+        rendered.append(steps_per_second(env, actions, env.frame))
+    p, r = statistics.median(physics), statistics.median(rendered)
+    spec = env.camera.spec
+    return [
+        f"cathlog bench sim: phantom {env.phantom.name}, {config.steps} random-action steps x "
+        f"{config.rounds} interleaved rounds, one process on one core ({os.cpu_count()} present)",
+        f"  physics only          {p:10.0f} steps/s  ({1e6 / p:7.1f} us/step)",
+        f"  with rendering {spec.width_px}x{spec.height_px} {r:8.0f} steps/s  "
+        f"({1e6 / r:7.1f} us/step)",
+        f"  ratio physics/rendered {p / r:9.1f} x   (render share of a step: {1 - r / p:.0%})",
+    ]

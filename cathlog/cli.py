@@ -1,0 +1,65 @@
+"""The ``cathlog`` command: one verb per concern, each a thin layer over a typed config.
+
+Verb modules are imported only when their verb runs, so ``cathlog --help`` stays fast (LeRobot
+and torch cost seconds to import). A verb module provides::
+
+    add_arguments(parser) -> None    # its flags
+    main(args) -> int                # builds the typed config, runs, returns the exit code
+
+and nothing deeper inside cathlog ever sees the ``argparse.Namespace``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from cathlog.errors import CathlogError
+
+# verb -> (module, one-line help). The help lives here so that --help imports nothing heavy.
+VERBS: dict[str, tuple[str, str]] = {
+    "sim": (
+        "cathlog.control.sim_verb",
+        "run episodes of a policy in a phantom and print each outcome",
+    ),
+    "demo": ("cathlog.demo", "the default job: episodes in the default phantom, frames as PNG"),
+    "bench": ("cathlog.bench", "measure speeds and print side-by-side ratios"),
+}
+
+
+def build_parser(argv: list[str]) -> argparse.ArgumentParser:
+    """A parser that imports only the verb module named in ``argv`` (none for bare --help)."""
+    parser = argparse.ArgumentParser(
+        prog="cathlog",
+        description="Learn autonomous catheter steering at bifurcations; keep every run as data.",
+    )
+    sub = parser.add_subparsers(dest="verb", metavar="VERB")
+    chosen = next((a for a in argv if not a.startswith("-")), None)
+    for verb, (module_name, help_text) in VERBS.items():
+        verb_parser = sub.add_parser(verb, help=help_text, description=help_text)
+        verb_parser.set_defaults(_module=module_name)
+        if verb == chosen:
+            importlib.import_module(module_name).add_arguments(verb_parser)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    parser = build_parser(argv)
+    args = parser.parse_args(argv)
+    if args.verb is None:
+        parser.print_help()
+        return 2
+    try:
+        return int(importlib.import_module(args._module).main(args) or 0)
+    except CathlogError as err:
+        print(f"cathlog {args.verb}: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"cathlog {args.verb}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

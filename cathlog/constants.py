@@ -1,0 +1,64 @@
+"""Every key name cathlog shares between the env, the recorder, the datasets and the reports.
+
+Spell a key once, here (as ``lerobot/utils/constants.py`` does). The record schema module
+imports these; the LeRobot features reuse the LeRobot names below verbatim.
+"""
+
+from __future__ import annotations
+
+# --- Gymnasium ids -----------------------------------------------------------------------
+ENV_ID = "cathlog/BifurcationNav-v0"
+DEFAULT_PHANTOM = "renal"
+
+# --- observation vector: (name, meaning) in order ------------------------------------------
+# All fields are dimensionless and roughly in [-1, 1]; the units before normalisation are in
+# the comments. The env's docstring repeats the normalisations.
+OBS_FIELDS: tuple[tuple[str, str], ...] = (
+    ("tip_x", "tip column, px, centred and divided by width/2"),
+    ("tip_y", "tip row, px, centred, y up, divided by height/2"),
+    ("heading_cos", "cos of the tip heading in the image (x right, y up)"),
+    ("heading_sin", "sin of the tip heading in the image"),
+    ("bend_offset", "signed bend offset D, px, divided by the catheter's largest offset"),
+    ("target_dx", "target minus tip, x, px, divided by the image width"),
+    ("target_dy", "target minus tip, y up, px, divided by the image width"),
+    ("next_bifurcation", "distance to the next bifurcation ahead, px, /400, clipped to [0, 1]"),
+    ("insertion_depth", "inserted length, mm, divided by the entry-to-target route length"),
+    ("prev_translation", "previous action's translation, in [-1, 1]"),
+    ("prev_rotation", "previous action's rotation, in [-1, 1]"),
+    ("step_fraction", "steps taken / max_steps"),
+)
+OBS_NAMES: tuple[str, ...] = tuple(name for name, _ in OBS_FIELDS)
+ACTION_NAMES: tuple[str, ...] = ("translation", "rotation")
+
+# --- reward terms: info["reward_<term>"], summed into the env reward ----------------------------
+REWARD_TERMS: tuple[str, ...] = ("progress", "rotation", "alignment", "success", "failure")
+
+# --- info keys -----------------------------------------------------------------------------
+INFO_IS_SUCCESS = "is_success"
+INFO_AT_BIFURCATION = "at_bifurcation"
+INFO_VESSEL = "vessel"
+INFO_TIP_PX = "tip_px"
+INFO_CONTACT_FORCE = "contact_force"
+INFO_SIM_TIME_S = "sim_time_s"
+INFO_TARGET_DISTANCE_MM = "target_distance_mm"
+INFO_FAILURE = "failure"  # "" while none; else "push_limit", "out_of_view" or "max_steps"
+INFO_TRUE_POSE = "true_pose"
+INFO_PERCEIVED_POSE = "perceived_pose"
+INFO_IS_INTERVENTION = "is_intervention"
+INFO_POLICY_ACTION = "policy_action"
+INFO_SOURCE = "source"
+
+# values of INFO_SOURCE / the /step message's source field
+SOURCE_POLICY = "policy"
+SOURCE_EXPERT = "expert"
+SOURCE_FUZZY = "fuzzy"
+
+# --- LeRobot feature keys (LeRobot's own names, HIL-SERL's complementary_info keys) ------------
+LR_OBS_STATE = "observation.state"
+LR_OBS_IMAGE = "observation.images.camera"
+LR_ACTION = "action"
+LR_REWARD = "next.reward"
+LR_DONE = "next.done"
+LR_SUCCESS = "next.success"
+LR_IS_INTERVENTION = "complementary_info.is_intervention"
+LR_POLICY_ACTION = "complementary_info.policy_action"

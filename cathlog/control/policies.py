@@ -1,0 +1,168 @@
+"""Scripted policies: the "follow the path" heuristic and a uniform random baseline.
+
+Both act in the env's normalised action space ([translation, rotation] in [-1, 1]) and share
+one small interface (``reset()`` at the start of an episode, ``act(obs) -> action``), which is
+what ``cathlog sim`` and ``cathlog record`` drive.
+
+The heuristic is privileged: it reads the simulator's state (the route, the tip's vessel and
+arc, the bend orientation) and plans with the simulator's own tip model. It shows that the task
+is solvable within the step budget, and that it is not trivial (it still fails sometimes: slip,
+backlash and the junction noise are not in its plan).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Protocol
+
+import numpy as np
+
+from cathlog.sim.env import BifurcationNavEnv
+
+DECISION_MARGIN = 0.12  # plan a push across a junction only with this much agreement to spare
+ANGLE_TOLERANCE_DEG = 12.0  # close enough to the planned bend orientation to push through
+CLEARANCE_MM = 3.0  # stop this far before a junction while the bend is still turning
+_THETAS = np.radians(np.arange(-180.0, 180.0, 5.0))
+
+
+class Policy(Protocol):
+    def reset(self) -> None: ...
+
+    def act(self, obs: np.ndarray) -> np.ndarray: ...
+
+
+class RandomPolicy:
+    """Uniform actions in [-1, 1]², from its own seeded generator."""
+
+    def __init__(self, seed: int | None = None):
+        self._rng = np.random.default_rng(seed)
+
+    def reset(self) -> None:
+        pass
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        return self._rng.uniform(-1.0, 1.0, 2).astype(np.float32)
+
+
+class HeuristicPolicy:
+    """Rotate the bend towards the next branch on the route (or away from a wrong one), then push.
+
+    In a wrong vessel it pulls back to the junction; in the target vessel it pushes the remaining
+    arc length. ``env`` must be (or wrap) a :class:`BifurcationNavEnv`.
+    """
+
+    def __init__(self, env):
+        self.env: BifurcationNavEnv = env.unwrapped
+
+    def reset(self) -> None:
+        pass
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        env = self.env
+        sim, phantom = env.sim, env.phantom
+        c = env.config
+        slip = sim.config.slip_factor
+        vessel, arc = sim.tip_vessel, sim.tip_arc
+        route = phantom.route()
+        if vessel not in route:
+            back = (arc + CLEARANCE_MM) / slip
+            return _action(-back / c.max_translation_mm, 0.0)
+        target = phantom.target
+        if vessel == target.vessel and not self._junctions_ahead(vessel, arc, target.arc_mm):
+            push = (target.arc_mm - arc) / slip
+            return _action(push / c.max_translation_mm, 0.0)
+        reach = arc + c.max_translation_mm * slip
+        decisions = self._junctions_ahead(vessel, arc, reach)
+        if not decisions:
+            return _action(1.0, 0.0)
+        theta, planned = self._plan(decisions)
+        rotation = self._rotation_towards(theta)
+        after = self._tip_angle_after(rotation)
+        aligned = abs(_wrap(after - theta)) < math.radians(ANGLE_TOLERANCE_DEG)
+        if aligned:
+            # push through every junction the plan covers, stop short of the next one
+            stop = decisions[planned][0] - CLEARANCE_MM if planned < len(decisions) else reach
+            if planned == len(decisions) and vessel == target.vessel:
+                stop = min(stop, target.arc_mm)
+            push = max(0.0, stop - arc) / slip
+            if planned < len(decisions) and stop <= arc:
+                push = 0.0
+        else:
+            push = max(0.0, decisions[0][0] - CLEARANCE_MM - arc) / slip
+        rot_action = math.degrees(rotation) / c.max_rotation_deg
+        return _action(push / c.max_translation_mm, rot_action)
+
+    # --- planning ------------------------------------------------------------------------------
+
+    def _junctions_ahead(
+        self, vessel: str, arc: float, until: float
+    ) -> list[tuple[float, str | None]]:
+        """[(branch arc, child to enter or None to stay)] for the junctions in (arc, until]."""
+        phantom = self.env.phantom
+        route = phantom.route()
+        nxt = route[route.index(vessel) + 1] if vessel != route[-1] else None
+        out: list[tuple[float, str | None]] = []
+        for b, child in phantom.branches.get(vessel, ()):
+            if arc < b <= until and not any(abs(b - o[0]) < 1e-9 for o in out):
+                at_b = [ch for bb, ch in phantom.branches[vessel] if bb == b]
+                out.append((b, nxt if nxt in at_b else None))
+            if nxt is not None and child == nxt and b > arc:
+                break  # the route leaves this vessel here
+        return out
+
+    def _margin(self, b: float, enter: str | None, theta: float) -> float:
+        """How much the desired way at junction ``b`` beats the best other way, for bend θ."""
+        sim, phantom = self.env.sim, self.env.phantom
+        v = phantom.vessels[sim.tip_vessel]
+        depth = sim.state.depth + (b - sim.tip_arc)
+        d = sim.pose_at(depth, theta).direction
+        ways = {
+            ch: float(d @ phantom.vessels[ch].direction(0.0))
+            for bb, ch in phantom.branches[v.id]
+            if bb == b
+        }
+        if v.length - b > 2.0:
+            ways[None] = float(d @ v.direction(b)) + sim.config.branch_margin
+        want = ways.pop(enter, -2.0)
+        return want - max(ways.values(), default=-2.0)
+
+    def _plan(self, decisions: list[tuple[float, str | None]]) -> tuple[float, int]:
+        """The bend orientation that wins the most consecutive junctions (and by how many)."""
+        best_theta, best_count, best_score = 0.0, -1, -math.inf
+        for count in range(len(decisions), 0, -1):
+            for theta in _THETAS:
+                score = min(self._margin(b, enter, theta) for b, enter in decisions[:count])
+                if score > best_score:
+                    best_theta, best_score = float(theta), score
+            if best_score >= DECISION_MARGIN or count == 1:
+                best_count = count
+                break
+            best_score = -math.inf
+        return best_theta, best_count
+
+    def _rotation_towards(self, theta: float) -> float:
+        """Base rotation (rad, within the action's range) that brings the tip towards θ, taking
+        up the backlash's dead band on the way."""
+        sim = self.env.sim
+        c = self.env.config
+        error = _wrap(theta - sim.state.tip_angle)
+        if abs(error) < math.radians(2.0):
+            return 0.0
+        play = math.radians(sim.config.backlash_deg) / 2.0
+        goal_base = (
+            sim.state.tip_angle + error / sim.config.rotation_lag + math.copysign(play, error)
+        )
+        limit = math.radians(c.max_rotation_deg)
+        return float(np.clip(goal_base - sim.state.base_angle, -limit, limit))
+
+    def _tip_angle_after(self, rotation: float) -> float:
+        """The tip angle after a base rotation, from the simulator's own backlash model."""
+        return self.env.sim.preview_rotation(rotation)[1]
+
+
+def _wrap(angle: float) -> float:
+    return (angle + math.pi) % (2 * math.pi) - math.pi
+
+
+def _action(translation: float, rotation: float) -> np.ndarray:
+    return np.clip(np.array([translation, rotation], dtype=np.float32), -1.0, 1.0)

@@ -1,0 +1,204 @@
+"""The overhead camera: what the paper's industrial camera sees of a saline-filled phantom.
+
+An orthographic projection onto x-y (the phantom file's convention). The frame is grayscale:
+a slightly unevenly lit silicone block, vessel lumens a little brighter than the silicone with
+darker walls (refraction at the lumen boundary), and the catheter a dark antialiased curve of
+its real width. Blur (optics), a brightness gain and offset (the paper trained its detectors
+on brightness-augmented images) and sensor noise vary per frame.
+
+Speed matters (the env renders every step): the static scene is drawn once per phantom; each
+frame copies it, draws the catheter, blurs, and adds a window of a precomputed noise tile at a
+random offset and flip. The tile is generated once from ``noise_seed`` and the per-frame
+offsets, flips and brightness come from the caller's generator, so frames are reproducible.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from cathlog.errors import ConfigError
+from cathlog.sim.catheter import CatheterSim
+from cathlog.sim.phantom import CameraSpec, Phantom
+
+_SHIFT = 4  # cv2 sub-pixel drawing: coordinates in 1/16 px
+_PAD = 32  # noise tile margin, px: offsets range over 2 * _PAD in each axis
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    """Rendering parameters (gray levels 0-255, sizes in px unless named mm)."""
+
+    width_px: int | None = None  # None: the phantom's camera; otherwise rescale its view
+    height_px: int | None = None
+    silicone: float = 150.0  # the phantom block
+    lumen: float = 178.0  # saline in the vessels: a little brighter
+    wall: float = 112.0  # the lumen boundary: dark rim from refraction
+    wall_mm: float = 0.35  # rim thickness
+    catheter: float = 40.0  # the catheter
+    vignetting: float = 0.12  # relative brightness lost at the corners
+    blur_sigma_px: float = 0.9  # optical blur (at the default 960x720)
+    noise_std: float = 5.0  # sensor noise, gray levels
+    brightness_gain: float = 0.10  # per-frame gain drawn uniformly in 1 ± this
+    brightness_offset: float = 8.0  # per-frame offset drawn uniformly in ± this, gray levels
+    noise_seed: int = 0  # seeds the noise tile (per-frame randomness comes from the env)
+
+    def __post_init__(self) -> None:
+        if (self.width_px is None) != (self.height_px is None):
+            raise ConfigError("camera.width_px and camera.height_px must be given together")
+        for name in ("width_px", "height_px"):
+            value = getattr(self, name)
+            if value is not None and value < 8:
+                raise ConfigError(f"camera.{name} must be at least 8 px, got {value}")
+        for name in ("noise_std", "blur_sigma_px", "brightness_gain", "brightness_offset"):
+            if getattr(self, name) < 0:
+                raise ConfigError(f"camera.{name} must be >= 0, got {getattr(self, name)}")
+
+
+@dataclass(frozen=True, eq=False)
+class Frame:
+    """One camera frame and its ground truth (pixels are (col, row); vectors x right, y up)."""
+
+    image: np.ndarray  # (H, W) uint8
+    catheter_mask: np.ndarray  # (H, W) bool, the catheter as drawn
+    vessel_mask: np.ndarray  # (H, W) bool, the lumens (the roadmap); shared, do not modify
+    tip_px: np.ndarray  # (2,) float
+    tip_direction: np.ndarray  # (2,) unit, projected distal direction at the tip
+    bend_offset_px: float  # signed D: tip's distance from the proximal shaft line, left > 0
+    shaft_dir: np.ndarray  # (2,) unit, projected shaft direction at the bend point
+    vessel: str  # the vessel the tip is in
+    catheter_px: np.ndarray  # (N, 2) float, the catheter polyline from entry to tip
+
+
+class Camera:
+    """Renders frames of one phantom. Construct once per phantom; ``render`` per step."""
+
+    def __init__(self, phantom: Phantom, config: CameraConfig | None = None):
+        self.config = config or CameraConfig()
+        c = self.config
+        spec = phantom.camera
+        if c.width_px is not None:
+            spec = spec.scaled(c.width_px, c.height_px)
+        self.spec: CameraSpec = spec
+        self.phantom = phantom
+        self.scale = phantom.camera.width_px / spec.width_px  # >1 for smaller test cameras
+        self.background, self.vessel_mask = self._draw_scene()
+        self.vessel_mask.setflags(write=False)
+        sigma = c.blur_sigma_px / self.scale
+        self._sigma = sigma if sigma > 0.3 else 0.0
+        self._blurred_background = (
+            cv2.GaussianBlur(self.background, (0, 0), self._sigma)
+            if self._sigma
+            else self.background
+        )
+        rng = np.random.default_rng(c.noise_seed)
+        shape = (spec.height_px + 2 * _PAD, spec.width_px + 2 * _PAD)
+        noise = rng.normal(0.0, c.noise_std, shape)
+        self._noise_pos = np.clip(noise, 0, 255).astype(np.uint8)
+        self._noise_neg = np.clip(-noise, 0, 255).astype(np.uint8)
+
+    def to_px(self, xyz_mm: np.ndarray) -> np.ndarray:
+        return self.spec.to_px(xyz_mm)
+
+    def _draw_scene(self) -> tuple[np.ndarray, np.ndarray]:
+        c, spec = self.config, self.spec
+        h, w = spec.height_px, spec.width_px
+        scene = np.full((h, w), c.silicone, np.float32)
+        walls = np.zeros((h, w), np.uint8)
+        lumen = np.zeros((h, w), np.uint8)
+        wall_px = c.wall_mm / spec.mm_per_px
+        for v in self.phantom.vessels.values():
+            step = max(1, int(0.5 / 0.25))  # every 0.5 mm of centerline
+            px = self.to_px(v.pos[::step])
+            r_px = v.rad[::step] / spec.mm_per_px
+            for (p, q), r in zip(itertools.pairwise(px), r_px[:-1], strict=True):
+                a, b = _fixed(p), _fixed(q)
+                cv2.line(walls, a, b, 255, max(1, round(2 * (r + wall_px))), cv2.LINE_AA, _SHIFT)
+                cv2.line(lumen, a, b, 255, max(1, round(2 * r)), cv2.LINE_AA, _SHIFT)
+        wall_a = walls.astype(np.float32) / 255.0
+        lumen_a = lumen.astype(np.float32) / 255.0
+        scene = scene * (1 - wall_a) + c.wall * wall_a
+        scene = scene * (1 - lumen_a) + c.lumen * lumen_a
+        yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+        rr = ((xx - w / 2) / (w / 2)) ** 2 + ((yy - h / 2) / (h / 2)) ** 2
+        scene *= 1.0 - c.vignetting * rr / 2.0
+        return np.clip(scene, 0, 255).astype(np.uint8), lumen >= 128
+
+    def _blur_near(self, sharp: np.ndarray, pts_px: np.ndarray, width: int) -> np.ndarray:
+        """Blurred frame: the static scene is blurred once, so only tiles along the catheter
+        are blurred per frame (the full-frame blur would cost most of the render)."""
+        if self._sigma <= 0:
+            return sharp
+        out = self._blurred_background.copy()
+        h, w = sharp.shape
+        margin = int(3 * self._sigma) + 2  # the kernel's reach
+        reach = width // 2 + margin + 1
+        n = len(pts_px)
+        for i in range(0, max(1, n - 1), 6):
+            chunk = pts_px[i : i + 7]  # overlapping by one point: the joining segment is covered
+            x0 = max(0, int(chunk[:, 0].min()) - reach)
+            x1 = min(w, int(chunk[:, 0].max()) + reach + 1)
+            y0 = max(0, int(chunk[:, 1].min()) - reach)
+            y1 = min(h, int(chunk[:, 1].max()) + reach + 1)
+            if x1 <= x0 or y1 <= y0:
+                continue
+            # blur a window widened by the kernel's reach, keep its inner part
+            wx0, wy0 = max(0, x0 - margin), max(0, y0 - margin)
+            wx1, wy1 = min(w, x1 + margin), min(h, y1 + margin)
+            tile = cv2.GaussianBlur(sharp[wy0:wy1, wx0:wx1], (0, 0), self._sigma)
+            out[y0:y1, x0:x1] = tile[y0 - wy0 : y1 - wy0, x0 - wx0 : x1 - wx0]
+        return out
+
+    def render(self, sim: CatheterSim, rng: np.random.Generator) -> Frame:
+        """Draw the catheter of ``sim`` in its current state; ``rng`` varies noise and light."""
+        c, spec = self.config, self.spec
+        pose = sim.pose()
+        pts_mm = sim.shaft_points()
+        pts_px = self.to_px(pts_mm)
+        width = max(1, round(sim.config.diameter_mm / spec.mm_per_px))
+        poly = [np.round(pts_px * (1 << _SHIFT)).astype(np.int32)]
+        sharp = self.background.copy()
+        cv2.polylines(sharp, poly, False, int(c.catheter), width, cv2.LINE_AA, _SHIFT)
+        mask = np.zeros_like(sharp)
+        cv2.polylines(mask, poly, False, 1, width, cv2.LINE_8, _SHIFT)
+        img = self._blur_near(sharp, pts_px, width)
+        if c.noise_std > 0:
+            oy, ox = rng.integers(0, 2 * _PAD, size=2)
+            h, w = img.shape
+            pos = self._noise_pos[oy : oy + h, ox : ox + w]
+            neg = self._noise_neg[oy : oy + h, ox : ox + w]
+            if rng.random() < 0.5:
+                pos, neg = neg, pos  # a sign flip doubles the patterns for free
+            img = cv2.subtract(cv2.add(img, pos), neg)
+        gain = 1.0 + c.brightness_gain * (2 * rng.random() - 1)
+        offset = c.brightness_offset * (2 * rng.random() - 1)
+        lut = np.clip(np.arange(256, dtype=np.float32) * gain + offset, 0, 255).astype(np.uint8)
+        img = cv2.LUT(img, lut)
+        tip_px = self.to_px(pose.tip)
+        direction = _unit2(pose.direction[:2])
+        shaft = _unit2(pose.shaft_tangent[:2])
+        rel = (pose.tip - pose.bend_point)[:2]
+        offset_px = float(shaft[0] * rel[1] - shaft[1] * rel[0]) / spec.mm_per_px
+        return Frame(
+            image=img,
+            catheter_mask=mask.astype(bool),
+            vessel_mask=self.vessel_mask,
+            tip_px=tip_px,
+            tip_direction=direction,
+            bend_offset_px=offset_px,
+            shaft_dir=shaft,
+            vessel=pose.vessel,
+            catheter_px=pts_px,
+        )
+
+
+def _fixed(p: np.ndarray) -> tuple[int, int]:
+    return round(float(p[0]) * (1 << _SHIFT)), round(float(p[1]) * (1 << _SHIFT))
+
+
+def _unit2(v: np.ndarray) -> np.ndarray:
+    n = float(np.hypot(v[0], v[1]))
+    return np.array([1.0, 0.0]) if n < 1e-9 else np.array([v[0] / n, v[1] / n])

@@ -1,0 +1,340 @@
+"""``cathlog/BifurcationNav-v0``: steer the catheter from the entry to the target vessel.
+
+A thin Gymnasium layer over the simulator (as ``HopperEnv`` over ``MujocoEnv``): the catheter
+(:mod:`cathlog.sim.catheter`) and the camera (:mod:`cathlog.sim.camera`) own the physics and
+the pixels; this module adds the observation, the reward and the end of an episode.
+
+**Action** ``Box(-1, 1, (2,))``: ``[translation, rotation]`` scaled by ``max_translation_mm``
+and ``max_rotation_deg``. Values outside [-1, 1] are clipped (a policy's squashing may
+overshoot by rounding); NaN, infinite or wrongly shaped actions raise :class:`ActionError`.
+The robot rotates first, then translates.
+
+**Observation** a float32 vector, field by field in :data:`cathlog.constants.OBS_FIELDS`: tip
+position, tip heading, bend offset D, vector to the target, distance to the next bifurcation,
+insertion depth, previous action, step fraction. It is computed from a 2D pose — here the
+ground truth (``obs_mode="privileged"``); the perception module supplies a perceived pose
+through the same :class:`Pose2D` (see :meth:`BifurcationNavEnv.observe`).
+
+**Reward** (paper III-A: sparse terminal signals plus distance shaping), each term in
+``info["reward_<term>"]``:
+
+* ``progress``: ``progress_per_mm`` x decrease of the distance to the target measured along the
+  vessel tree (a wrong branch makes it grow);
+* ``rotation``: ``-rotation_penalty_per_deg`` x |commanded rotation| (rotational deviation);
+* ``alignment``: ``-alignment_penalty`` x (1 - cos(angle between the tip direction and the way
+  to the target along the vessel)) / 2 (misalignment);
+* ``success``: ``success_bonus`` when the tip is within the target tolerance (terminated);
+* ``failure``: ``failure_penalty`` (-150, the paper's) when the cumulative push exceeds
+  ``push_limit_mm`` (500 mm) or the tip leaves the field (x < 10 px or x > 900 px at 960 px
+  width, scaled with the width; or outside the image rows): terminated; or when
+  ``max_steps`` (20) actions have been taken: truncated, since that is a time limit, with the
+  paper's penalty still applied (the step fraction in the observation keeps it Markov).
+
+**Time** each action takes robot time (rotation and translation speeds) plus
+``step_overhead_s`` (perception and decision), rounded up to whole camera frames at
+``camera_fps``; ``info["sim_time_s"]`` is the episode's time so far (the paper's "Avg. Time").
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+
+from cathlog import constants as K
+from cathlog.errors import ActionError, ConfigError
+from cathlog.sim.camera import Camera, CameraConfig, Frame
+from cathlog.sim.catheter import CatheterConfig, CatheterSim
+from cathlog.sim.phantom import Phantom, load_phantom
+
+NEXT_BIFURCATION_SCALE_PX = 400.0
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Everything that defines an episode; saved with every recording."""
+
+    phantom: str = K.DEFAULT_PHANTOM  # built-in name or path to a cathlog.phantom/1 file
+    obs_mode: str = "privileged"  # "privileged": ground-truth pose
+    max_steps: int = 20  # the paper: step count exceeding 20 ends the episode
+    push_limit_mm: float = 500.0  # the paper: cumulative push over 500 mm ends it
+    max_translation_mm: float = 15.0  # action 1.0 = this push per step
+    max_rotation_deg: float = 90.0  # action 1.0 = this base rotation per step
+    initial_angle_deg: float = 180.0  # base angle at reset drawn uniformly in ± this
+    view_x_px: tuple[float, float] = (10.0, 900.0)  # the paper's bounds, for a 960 px width
+    bifurcation_zone_mm: float = 10.0  # "at a bifurcation": a branch point this close ahead
+    step_overhead_s: float = 1.0  # perception + decision time per step
+    camera_fps: float = 10.0  # the paper's camera
+    success_bonus: float = 100.0
+    failure_penalty: float = -150.0  # the paper's
+    progress_per_mm: float = 1.0
+    rotation_penalty_per_deg: float = 0.01
+    alignment_penalty: float = 1.0
+    catheter: CatheterConfig = field(default_factory=CatheterConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+
+    def __post_init__(self) -> None:
+        if self.obs_mode not in ("privileged", "image"):
+            raise ConfigError(
+                f"obs_mode must be 'privileged' or 'image', got {self.obs_mode!r} (--obs-mode)"
+            )
+        if self.max_steps < 1:
+            raise ConfigError(f"max_steps must be >= 1, got {self.max_steps}")
+        for name in ("push_limit_mm", "max_translation_mm", "max_rotation_deg", "camera_fps"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"{name} must be > 0, got {getattr(self, name)}")
+
+
+@dataclass(frozen=True)
+class Pose2D:
+    """What the controller knows of the tip, in pixels (col, row) and x-right/y-up vectors."""
+
+    tip_px: np.ndarray  # (2,)
+    heading: np.ndarray  # (2,) unit
+    bend_offset_px: float  # signed D
+    next_bifurcation_px: float  # inf when none ahead
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "tip_px": [float(self.tip_px[0]), float(self.tip_px[1])],
+            "heading": [float(self.heading[0]), float(self.heading[1])],
+            "bend_offset_px": float(self.bend_offset_px),
+            "next_bifurcation_px": float(self.next_bifurcation_px),
+        }
+
+
+class BifurcationNavEnv(gym.Env):
+    """Navigate from the entry to the target through the phantom's bifurcations."""
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(
+        self,
+        config: EnvConfig | None = None,
+        render_mode: str | None = None,
+        phantom: Phantom | str | None = None,
+        **overrides: Any,
+    ):
+        """``phantom``: a loaded :class:`Phantom`, or a name/path (then it overrides the
+        config's); other keyword arguments override fields of ``config``."""
+        if isinstance(phantom, str):
+            overrides["phantom"], phantom = phantom, None
+        elif isinstance(phantom, Phantom):
+            overrides["phantom"] = phantom.path
+        config = replace(config or EnvConfig(), **overrides)
+        if render_mode not in (None, "rgb_array"):
+            raise ConfigError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.config = config
+        self.render_mode = render_mode
+        self.phantom = phantom or load_phantom(config.phantom)
+        self.sim = CatheterSim(self.phantom, config.catheter)
+        self.camera = Camera(self.phantom, config.camera)
+        self.metadata = {**self.metadata, "render_fps": config.camera_fps}
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
+        n = len(K.OBS_NAMES)
+        # every field is normalised to about [-1, 1]; the insertion depth can reach a few route
+        # lengths before the push limit ends the episode, so the bounds leave room
+        self.observation_space = gym.spaces.Box(-10.0, 10.0, (n,), np.float32)
+        spec = self.camera.spec
+        self._view = (
+            config.view_x_px[0] * spec.width_px / 960.0,
+            config.view_x_px[1] * spec.width_px / 960.0,
+        )
+        self._target_px = self.camera.to_px(self.phantom.target_point)
+        self._route = set(self.phantom.route())
+        self._route_length = self.phantom.route_length()
+        self._max_offset_px = config.catheter.max_offset_mm / spec.mm_per_px
+        self._camera_rng = np.random.default_rng(0)
+        self._clear_episode()
+
+    # --- Gymnasium API -----------------------------------------------------------------------
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        angle = self.config.initial_angle_deg * (2 * self.np_random.random() - 1)
+        self.sim.reset(math.radians(angle))
+        # The camera gets its own stream, so that rendering or not never changes the physics.
+        self._camera_rng = np.random.default_rng(int(self.np_random.integers(2**62)))
+        self._clear_episode()
+        self._distance = self._tree_distance()
+        obs = self.observe(self.true_pose())
+        return obs, self._info({t: 0.0 for t in K.REWARD_TERMS}, failure="")
+
+    def step(self, action):
+        a = self._check_action(action)
+        c = self.config
+        translation = float(a[0]) * c.max_translation_mm
+        rotation = float(a[1]) * c.max_rotation_deg
+        duration = self.sim.act(translation, rotation, self.np_random) + c.step_overhead_s
+        self._sim_frames += math.ceil(duration * c.camera_fps - 1e-9)
+        self._steps += 1
+        self._frame = None
+        self._prev_action = a
+
+        pose = self.sim.pose()
+        distance = self._tree_distance()
+        terms = {t: 0.0 for t in K.REWARD_TERMS}
+        terms["progress"] = c.progress_per_mm * (self._distance - distance)
+        terms["rotation"] = -c.rotation_penalty_per_deg * abs(rotation)
+        terms["alignment"] = -c.alignment_penalty * (1.0 - float(pose.direction @ self._way())) / 2
+        self._distance = distance
+
+        true = self.true_pose()
+        failure = ""
+        success = self.target_distance_mm() <= self.phantom.target.tolerance_mm
+        if success:
+            terms["success"] = c.success_bonus
+        elif self.sim.state.pushed_total > c.push_limit_mm:
+            failure = "push_limit"
+        elif not self._in_view(true.tip_px):
+            failure = "out_of_view"
+        elif self._steps >= c.max_steps:
+            failure = "max_steps"
+        if failure:
+            terms["failure"] = c.failure_penalty
+        terminated = success or failure in ("push_limit", "out_of_view")
+        truncated = failure == "max_steps"
+        reward = float(sum(terms.values()))
+        self._return += reward
+        obs = self.observe(true)
+        return obs, reward, terminated, truncated, self._info(terms, failure)
+
+    def render(self):
+        if self.render_mode == "rgb_array":
+            return np.repeat(self.frame().image[:, :, None], 3, axis=2)
+        return None
+
+    # --- the seams -----------------------------------------------------------------------------
+
+    def frame(self) -> Frame:
+        """The camera frame of the current state, rendered once per step."""
+        if self._frame is None:
+            self._frame = self.camera.render(self.sim, self._camera_rng)
+        return self._frame
+
+    def true_pose(self) -> Pose2D:
+        """Ground truth as a :class:`Pose2D`, without rendering."""
+        pose = self.sim.pose()
+        spec = self.camera.spec
+        heading = _unit2(pose.direction[:2])
+        shaft = _unit2(pose.shaft_tangent[:2])
+        rel = (pose.tip - pose.bend_point)[:2]
+        offset_px = float(shaft[0] * rel[1] - shaft[1] * rel[0]) / spec.mm_per_px
+        ahead = self.next_branch_mm()
+        return Pose2D(
+            tip_px=self.camera.to_px(pose.tip),
+            heading=heading,
+            bend_offset_px=offset_px,
+            next_bifurcation_px=ahead / spec.mm_per_px,
+        )
+
+    def observe(self, pose: Pose2D) -> np.ndarray:
+        """The observation vector for a 2D pose (true or perceived): see OBS_FIELDS."""
+        spec = self.camera.spec
+        w, h = spec.width_px, spec.height_px
+        tx, ty = float(pose.tip_px[0]), float(pose.tip_px[1])
+        a = self._prev_action
+        obs = (
+            (tx - w / 2) / (w / 2),
+            (h / 2 - ty) / (h / 2),
+            float(pose.heading[0]),
+            float(pose.heading[1]),
+            pose.bend_offset_px / self._max_offset_px,
+            (self._target_px[0] - tx) / w,
+            (ty - self._target_px[1]) / w,
+            min(1.0, pose.next_bifurcation_px / NEXT_BIFURCATION_SCALE_PX),
+            self.sim.state.depth / self._route_length,
+            float(a[0]),
+            float(a[1]),
+            self._steps / self.config.max_steps,
+        )
+        return np.array(obs, dtype=np.float32)
+
+    def next_branch_mm(self) -> float:
+        """Arc distance (mm) from the tip to the next branch point ahead in its vessel (inf)."""
+        vessel, arc = self.sim.tip_vessel, self.sim.tip_arc
+        for b, _child in self.phantom.branches.get(vessel, ()):
+            if b > arc:
+                return b - arc
+        return math.inf
+
+    @property
+    def sim_time_s(self) -> float:
+        """Simulation time (s) since reset: whole camera frames, never the wall clock."""
+        return self._sim_frames / self.config.camera_fps
+
+    @property
+    def sim_time_ns(self) -> int:
+        """Simulation time since reset in integer ns (for recording log times)."""
+        return round(self._sim_frames * 1e9 / self.config.camera_fps)
+
+    def target_distance_mm(self) -> float:
+        return float(np.linalg.norm(self.sim.pose().tip - self.phantom.target_point))
+
+    # --- internals -----------------------------------------------------------------------------
+
+    def _clear_episode(self) -> None:
+        self._steps = 0
+        self._sim_frames = 0  # sim time in whole camera frames, so times stay exact
+        self._return = 0.0
+        self._prev_action = np.zeros(2, np.float32)
+        self._frame: Frame | None = None
+        self._distance = 0.0
+
+    def _check_action(self, action) -> np.ndarray:
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (2,):
+            raise ActionError(
+                f"action must have shape (2,) = [translation, rotation] in [-1, 1], got shape "
+                f"{a.shape}; pass one action per step (no batch axis)"
+            )
+        if not np.all(np.isfinite(a)):
+            raise ActionError(
+                f"action must be finite, got {a.tolist()}; a NaN usually means the policy's "
+                "network diverged (check the learning rate and the reward scale)"
+            )
+        return np.clip(a, -1.0, 1.0).astype(np.float32)
+
+    def _tree_distance(self) -> float:
+        t = self.phantom.target
+        return self.phantom.tree_distance(self.sim.tip_vessel, self.sim.tip_arc, t.vessel, t.arc_mm)
+
+    def _way(self) -> np.ndarray:
+        """Unit direction, at the tip, of the way to the target along the vessels."""
+        vessel, arc = self.sim.tip_vessel, self.sim.tip_arc
+        v = self.phantom.vessels[vessel]
+        t = self.phantom.target
+        forward = vessel == t.vessel and arc < t.arc_mm
+        if vessel in self._route and vessel != t.vessel:
+            forward = True  # on the route before the target vessel: keep going
+        return v.tangent(arc) if forward else -v.tangent(arc)
+
+    def _in_view(self, tip_px: np.ndarray) -> bool:
+        x, y = float(tip_px[0]), float(tip_px[1])
+        return self._view[0] <= x <= self._view[1] and 0.0 <= y <= self.camera.spec.height_px
+
+    def _info(self, terms: dict[str, float], failure: str) -> dict[str, Any]:
+        info: dict[str, Any] = {f"reward_{t}": v for t, v in terms.items()}
+        pose = self.sim.pose()
+        ahead = self.next_branch_mm()
+        info[K.INFO_IS_SUCCESS] = terms["success"] > 0
+        info[K.INFO_AT_BIFURCATION] = ahead <= self.config.bifurcation_zone_mm
+        info[K.INFO_VESSEL] = pose.vessel
+        info[K.INFO_TIP_PX] = self.camera.to_px(pose.tip)
+        info[K.INFO_CONTACT_FORCE] = pose.contact_force
+        info[K.INFO_SIM_TIME_S] = self.sim_time_s
+        info[K.INFO_TARGET_DISTANCE_MM] = self.target_distance_mm()
+        info[K.INFO_FAILURE] = failure
+        info["step"] = self._steps
+        info["episode_return"] = self._return
+        info["pushed_mm"] = self.sim.state.pushed_total
+        info["branch_events"] = list(self.sim.state.events)
+        return info
+
+
+def _unit2(v: np.ndarray) -> np.ndarray:
+    n = math.hypot(float(v[0]), float(v[1]))
+    return np.array([1.0, 0.0]) if n < 1e-9 else np.array([v[0] / n, v[1] / n])

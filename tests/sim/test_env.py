@@ -1,0 +1,142 @@
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env as gym_check_env
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+import cathlog  # noqa: F401  (registers the env id)
+from cathlog import constants as K
+from cathlog.errors import ActionError, ConfigError
+from cathlog.sim.camera import CameraConfig
+from cathlog.sim.env import BifurcationNavEnv, EnvConfig
+
+TINY = CameraConfig(width_px=96, height_px=72)
+
+
+def _env(**kw):
+    return BifurcationNavEnv(camera=TINY, **kw)
+
+
+def test_gymnasium_env_checker_passes():
+    env = gym.make(K.ENV_ID, render_mode="rgb_array", camera=TINY)
+    gym_check_env(env.unwrapped, skip_render_check=False)
+
+
+def test_sb3_env_checker_passes():
+    sb3_check_env(_env(), warn=True)
+
+
+def test_render_returns_the_camera_frame():
+    env = _env(render_mode="rgb_array")
+    env.reset(seed=0)
+    img = env.render()
+    assert img.shape == (72, 96, 3) and img.dtype == np.uint8
+    np.testing.assert_array_equal(img[:, :, 0], env.frame().image)
+
+
+def _trajectory(seed, render):
+    env = _env(render_mode="rgb_array")
+    obs, _ = env.reset(seed=seed)
+    rng = np.random.default_rng(123)
+    out = [obs]
+    for _ in range(20):
+        obs, r, term, trunc, info = env.step(rng.uniform(-1, 1, 2))
+        if render:
+            env.render()
+        out.append(np.append(obs, [r, info[K.INFO_SIM_TIME_S]]))
+        if term or trunc:
+            break
+    return np.concatenate(out)
+
+
+def test_same_seed_same_trajectory_and_rendering_does_not_change_it():
+    a, b, c = _trajectory(7, False), _trajectory(7, True), _trajectory(8, False)
+    np.testing.assert_array_equal(a, b)
+    assert a.shape != c.shape or not np.array_equal(a, c)
+
+
+def test_reward_terms_sum_to_the_reward_and_info_has_the_keys():
+    env = _env()
+    env.reset(seed=0)
+    _, reward, _, _, info = env.step(np.array([1.0, 0.0]))
+    terms = [info[f"reward_{t}"] for t in K.REWARD_TERMS]
+    assert reward == pytest.approx(sum(terms))
+    for key in ("is_success", "at_bifurcation", "vessel", "tip_px", "contact_force", "sim_time_s"):
+        assert key in info
+    assert info["reward_progress"] > 0  # a push up the entry vessel is progress
+    assert info["sim_time_s"] == pytest.approx(6.0)  # 15 mm at 3 mm/s + 1 s overhead
+
+
+@pytest.mark.parametrize("bad", [[np.nan, 0.0], [0.0, np.inf]])
+def test_nan_action_is_a_clear_error(bad):
+    env = _env()
+    env.reset(seed=0)
+    with pytest.raises(ActionError, match="finite"):
+        env.step(np.array(bad))
+
+
+def test_wrong_shape_is_a_clear_error_and_out_of_range_is_clipped():
+    env = _env()
+    env.reset(seed=0)
+    with pytest.raises(ActionError, match=r"shape \(2,\)"):
+        env.step(np.zeros(3))
+    _, _, _, _, info = env.step(np.array([5.0, 0.0]))
+    assert info["pushed_mm"] == pytest.approx(15.0)  # clipped to 1.0 x 15 mm
+
+
+def test_max_steps_truncates_with_the_paper_penalty():
+    env = _env()
+    env.reset(seed=0)
+    for i in range(20):
+        _, _, term, trunc, info = env.step(np.array([0.0, 0.1]))  # rotate in place forever
+        assert not term
+        assert trunc == (i == 19)
+    assert info["failure"] == "max_steps" and info["reward_failure"] == -150.0
+
+
+def test_push_limit_terminates():
+    env = _env(push_limit_mm=40.0)
+    env.reset(seed=0)
+    terminated = False
+    for _ in range(6):
+        _, _, terminated, _, info = env.step(np.array([1.0, 0.0]) * (-1) ** _)
+        if terminated:
+            break
+    assert terminated and info["failure"] == "push_limit" and info["reward_failure"] == -150.0
+
+
+def test_success_terminates_with_the_bonus():
+    from cathlog.control.policies import HeuristicPolicy
+
+    env = _env()
+    policy = HeuristicPolicy(env)
+    obs, _ = env.reset(seed=3)
+    for _ in range(20):
+        obs, _, term, trunc, info = env.step(policy.act(obs))
+        if term or trunc:
+            break
+    assert info["is_success"] and term and not trunc
+    assert info["reward_success"] == 100.0
+    assert info["target_distance_mm"] <= env.phantom.target.tolerance_mm
+
+
+def test_out_of_view_terminates():
+    # the entry (x = 875 px of 960) lies right of a 700 px bound
+    env = _env(view_x_px=(10.0, 700.0))
+    env.reset(seed=0)
+    _, _, term, _, info = env.step(np.array([0.0, 0.0]))
+    assert term and info["failure"] == "out_of_view"
+
+
+def test_observation_fields_are_documented():
+    env = _env()
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (len(K.OBS_FIELDS),)
+    assert env.observation_space.contains(obs)
+
+
+def test_bad_config_names_the_field():
+    with pytest.raises(ConfigError, match="obs_mode"):
+        EnvConfig(obs_mode="pixels")
+    with pytest.raises(ConfigError, match="render_mode"):
+        BifurcationNavEnv(render_mode="human")
