@@ -144,8 +144,8 @@ class CatheterSim:
         self._pose = None
 
     def act(self, translation_mm: float, rotation_deg: float, rng: np.random.Generator) -> float:
-        """Rotate, then translate, as the robot does; returns the time it took (s)."""
-        self.state.events = []
+        """Rotate, then translate, as the robot does; returns the time it took (s). Branch
+        decisions are appended to ``state.events`` (the caller clears it)."""
         self.rotate(math.radians(rotation_deg))
         self.translate(translation_mm, rng)
         c = self.config

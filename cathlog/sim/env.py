@@ -165,20 +165,56 @@ class BifurcationNavEnv(gym.Env):
 
     def step(self, action):
         a = self._check_action(action)
-        c = self.config
-        translation = float(a[0]) * c.max_translation_mm
-        rotation = float(a[1]) * c.max_rotation_deg
-        duration = self.sim.act(translation, rotation, self.np_random) + c.step_overhead_s
-        self._sim_frames += math.ceil(duration * c.camera_fps - 1e-9)
-        self._steps += 1
-        self._frame = None
-        self._prev_action = a
+        self.begin_step()
+        self.move(
+            float(a[0]) * self.config.max_translation_mm, float(a[1]) * self.config.max_rotation_deg
+        )
+        return self.end_step(a)
 
+    # --- a step as a transaction of robot moves --------------------------------------------------
+    # ``step(action)`` is one move. An expert correction (Algorithm 1, lines 7-13) is several
+    # closed-loop moves inside one step: ``begin_step()``, then ``move()`` per fuzzy iteration
+    # (perceiving ``frame()`` in between), then ``end_step(executed_action)``, which rewards the
+    # whole correction as one transition.
+
+    def begin_step(self) -> None:
+        self._step_rotation_deg = 0.0
+        self._step_moves = 0
+        self.sim.state.events = []
+
+    def move(
+        self, translation_mm: float, rotation_deg: float, overhead_s: float | None = None
+    ) -> float:
+        """One robot motion (rotate, then translate) inside the current step; returns the
+        simulated time it took (s), rounded up to whole camera frames. ``overhead_s`` is the
+        perception and decision time added (default ``step_overhead_s``)."""
+        if not (math.isfinite(translation_mm) and math.isfinite(rotation_deg)):
+            raise ActionError(
+                f"robot move must be finite, got translation {translation_mm} mm, rotation "
+                f"{rotation_deg} deg; check the controller that produced it"
+            )
+        c = self.config
+        extra = c.step_overhead_s if overhead_s is None else overhead_s
+        duration = self.sim.act(translation_mm, rotation_deg, self.np_random) + extra
+        frames = math.ceil(duration * c.camera_fps - 1e-9)
+        self._sim_frames += frames
+        self._frame = None
+        self._step_rotation_deg += abs(rotation_deg)
+        self._step_moves += 1
+        return frames / c.camera_fps
+
+    def end_step(self, executed_action: np.ndarray):
+        """Close the step: reward, termination and info for everything moved since
+        ``begin_step()``. ``executed_action`` (normalised, shape (2,)) is what the transition
+        reports as its action."""
+        c = self.config
+        self._steps += 1
+        self._prev_action = np.clip(np.asarray(executed_action, np.float32), -1.0, 1.0)
         pose = self.sim.pose()
         distance = self._tree_distance()
         terms = {t: 0.0 for t in K.REWARD_TERMS}
         terms["progress"] = c.progress_per_mm * (self._distance - distance)
-        terms["rotation"] = -c.rotation_penalty_per_deg * abs(rotation)
+        terms["rotation"] = -c.rotation_penalty_per_deg * self._step_rotation_deg
         terms["alignment"] = -c.alignment_penalty * (1.0 - float(pose.direction @ self._way())) / 2
         self._distance = distance
 
@@ -283,6 +319,8 @@ class BifurcationNavEnv(gym.Env):
         self._prev_action = np.zeros(2, np.float32)
         self._frame: Frame | None = None
         self._distance = 0.0
+        self._step_rotation_deg = 0.0
+        self._step_moves = 0
 
     def _check_action(self, action) -> np.ndarray:
         a = np.asarray(action, dtype=np.float64)
@@ -332,6 +370,8 @@ class BifurcationNavEnv(gym.Env):
         info["episode_return"] = self._return
         info["pushed_mm"] = self.sim.state.pushed_total
         info["branch_events"] = list(self.sim.state.events)
+        info["executed_action"] = self._prev_action.copy()
+        info["moves"] = self._step_moves
         return info
 
 

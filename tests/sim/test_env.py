@@ -140,3 +140,19 @@ def test_bad_config_names_the_field():
         EnvConfig(obs_mode="pixels")
     with pytest.raises(ConfigError, match="render_mode"):
         BifurcationNavEnv(render_mode="human")
+
+
+def test_a_step_can_hold_several_moves():
+    env = _env()
+    env.reset(seed=0)
+    env.begin_step()
+    t1 = env.move(6.0, 30.0, overhead_s=0.3)
+    t2 = env.move(6.0, -30.0, overhead_s=0.3)
+    _, _, _, _, info = env.end_step(np.array([0.8, 0.0]))
+    assert info["step"] == 1 and info["moves"] == 2
+    assert info["sim_time_s"] == pytest.approx(t1 + t2)
+    assert info["pushed_mm"] == pytest.approx(12.0)
+    assert info["reward_rotation"] == pytest.approx(-0.01 * 60.0)
+    np.testing.assert_allclose(info["executed_action"], [0.8, 0.0])
+    with pytest.raises(ActionError, match="finite"):
+        env.move(float("nan"), 0.0)
