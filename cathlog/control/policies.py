@@ -13,6 +13,7 @@ backlash and the junction noise are not in its plan).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Protocol
 
 import numpy as np
@@ -92,53 +93,18 @@ class HeuristicPolicy:
         rot_action = math.degrees(rotation) / c.max_rotation_deg
         return _action(push / c.max_translation_mm, rot_action)
 
-    # --- planning ------------------------------------------------------------------------------
+    # --- planning (shared with the scripted expert: see ``plan_bend``) ------------------------
 
     def _junctions_ahead(
         self, vessel: str, arc: float, until: float
     ) -> list[tuple[float, str | None]]:
-        """[(branch arc, child to enter or None to stay)] for the junctions in (arc, until]."""
-        phantom = self.env.phantom
-        route = phantom.route()
-        nxt = route[route.index(vessel) + 1] if vessel != route[-1] else None
-        out: list[tuple[float, str | None]] = []
-        for b, child in phantom.branches.get(vessel, ()):
-            if arc < b <= until and not any(abs(b - o[0]) < 1e-9 for o in out):
-                at_b = [ch for bb, ch in phantom.branches[vessel] if bb == b]
-                out.append((b, nxt if nxt in at_b else None))
-            if nxt is not None and child == nxt and b > arc:
-                break  # the route leaves this vessel here
-        return out
+        return junctions_ahead(self.env, vessel, arc, until)
 
     def _margin(self, b: float, enter: str | None, theta: float) -> float:
-        """How much the desired way at junction ``b`` beats the best other way, for bend θ."""
-        sim, phantom = self.env.sim, self.env.phantom
-        v = phantom.vessels[sim.tip_vessel]
-        depth = sim.state.depth + (b - sim.tip_arc)
-        d = sim.pose_at(depth, theta).direction
-        ways = {
-            ch: float(d @ phantom.vessels[ch].direction(0.0))
-            for bb, ch in phantom.branches[v.id]
-            if bb == b
-        }
-        if v.length - b > 2.0:
-            ways[None] = float(d @ v.direction(b)) + sim.config.branch_margin
-        want = ways.pop(enter, -2.0)
-        return want - max(ways.values(), default=-2.0)
+        return junction_margin(self.env, b, enter, theta)
 
     def _plan(self, decisions: list[tuple[float, str | None]]) -> tuple[float, int]:
-        """The bend orientation that wins the most consecutive junctions (and by how many)."""
-        best_theta, best_count, best_score = 0.0, -1, -math.inf
-        for count in range(len(decisions), 0, -1):
-            for theta in _THETAS:
-                score = min(self._margin(b, enter, theta) for b, enter in decisions[:count])
-                if score > best_score:
-                    best_theta, best_score = float(theta), score
-            if best_score >= DECISION_MARGIN or count == 1:
-                best_count = count
-                break
-            best_score = -math.inf
-        return best_theta, best_count
+        return plan_bend(self.env, decisions)
 
     def _rotation_towards(self, theta: float) -> float:
         """Base rotation (rad, within the action's range) that brings the tip towards θ, taking
@@ -158,6 +124,73 @@ class HeuristicPolicy:
     def _tip_angle_after(self, rotation: float) -> float:
         """The tip angle after a base rotation, from the simulator's own backlash model."""
         return self.env.sim.preview_rotation(rotation)[1]
+
+
+# --- junction planning with the simulator's own tip model ------------------------------------
+# Used by HeuristicPolicy and by the scripted oracle expert (cathlog.control.expert), which
+# both need "the bend orientation θ that enters the route's daughter at this junction".
+
+
+def junctions_ahead(env, vessel: str, arc: float, until: float) -> list[tuple[float, str | None]]:
+    """[(branch arc mm, child to enter or None to stay)] for the junctions of ``vessel`` in
+    (``arc``, ``until``] mm, for the route to the target. ``env``: a BifurcationNavEnv."""
+    phantom = env.phantom
+    route = phantom.route()
+    nxt = route[route.index(vessel) + 1] if vessel != route[-1] else None
+    out: list[tuple[float, str | None]] = []
+    for b, child in phantom.branches.get(vessel, ()):
+        if arc < b <= until and not any(abs(b - o[0]) < 1e-9 for o in out):
+            at_b = [ch for bb, ch in phantom.branches[vessel] if bb == b]
+            out.append((b, nxt if nxt in at_b else None))
+        if nxt is not None and child == nxt and b > arc:
+            break  # the route leaves this vessel here
+    return out
+
+
+def junction_margin(env, b: float, enter: str | None, theta: float) -> float:
+    """How much the desired way at junction ``b`` (mm of the tip's vessel) beats the best other
+    way (cosine units), for bend orientation θ (rad) with the tip pushed to the junction."""
+    sim, phantom = env.sim, env.phantom
+    v = phantom.vessels[sim.tip_vessel]
+    depth = sim.state.depth + (b - sim.tip_arc)
+    d = sim.pose_at(depth, theta).direction
+    ways = {
+        ch: float(d @ phantom.vessels[ch].direction(0.0))
+        for bb, ch in phantom.branches[v.id]
+        if bb == b
+    }
+    if v.length - b > 2.0:
+        ways[None] = float(d @ v.direction(b)) + sim.config.branch_margin
+    want = ways.pop(enter, -2.0)
+    return want - max(ways.values(), default=-2.0)
+
+
+def plan_bend(
+    env,
+    decisions: list[tuple[float, str | None]],
+    margin: Callable[[float, str | None, float], float] | None = None,
+    thetas: np.ndarray = _THETAS,
+) -> tuple[float, int]:
+    """The bend orientation θ (rad) that wins the most consecutive junctions of ``decisions``
+    (and by how many), trying ``thetas`` (rad). ``margin(b, enter, θ)`` scores a junction
+    (default :func:`junction_margin`); a plan covers ``count`` junctions when its worst margin
+    reaches ``DECISION_MARGIN``, else the best single-junction plan is returned."""
+    if margin is None:
+
+        def margin(b: float, enter: str | None, theta: float) -> float:
+            return junction_margin(env, b, enter, theta)
+
+    best_theta, best_count, best_score = 0.0, -1, -math.inf
+    for count in range(len(decisions), 0, -1):
+        for theta in thetas:
+            score = min(margin(b, enter, theta) for b, enter in decisions[:count])
+            if score > best_score:
+                best_theta, best_score = float(theta), score
+        if best_score >= DECISION_MARGIN or count == 1:
+            best_count = count
+            break
+        best_score = -math.inf
+    return best_theta, best_count
 
 
 def _wrap(angle: float) -> float:

@@ -165,16 +165,18 @@ class Camera:
         mask = np.zeros_like(sharp)
         cv2.polylines(mask, poly, False, 1, width, cv2.LINE_8, _SHIFT)
         img = self._blur_near(sharp, pts_px, width)
+        # the same draws whatever the config, so a noise level never changes what follows
+        oy, ox = rng.integers(0, 2 * _PAD, size=2)
+        flip, u_gain, u_offset = rng.random(3)
         if c.noise_std > 0:
-            oy, ox = rng.integers(0, 2 * _PAD, size=2)
             h, w = img.shape
             pos = self._noise_pos[oy : oy + h, ox : ox + w]
             neg = self._noise_neg[oy : oy + h, ox : ox + w]
-            if rng.random() < 0.5:
+            if flip < 0.5:
                 pos, neg = neg, pos  # a sign flip doubles the patterns for free
             img = cv2.subtract(cv2.add(img, pos), neg)
-        gain = 1.0 + c.brightness_gain * (2 * rng.random() - 1)
-        offset = c.brightness_offset * (2 * rng.random() - 1)
+        gain = 1.0 + c.brightness_gain * (2 * u_gain - 1)
+        offset = c.brightness_offset * (2 * u_offset - 1)
         lut = np.clip(np.arange(256, dtype=np.float32) * gain + offset, 0, 255).astype(np.uint8)
         img = cv2.LUT(img, lut)
         tip_px = self.to_px(pose.tip)
