@@ -1,0 +1,66 @@
+"""Skeleton, longest path (no spurs) and Savitzky-Golay centerline on drawn masks."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from cathlog.vision import extract_centerline, longest_skeleton_path, smooth_path
+
+
+def _skeleton_with_spur() -> np.ndarray:
+    """A 1-px line from (5, 20) to (95, 20) with a 15 px spur up from (50, 20)."""
+    img = np.zeros((40, 100), np.uint8)
+    cv2.line(img, (5, 20), (95, 20), 1, 1)
+    cv2.line(img, (50, 19), (50, 5), 1, 1)
+    return img.astype(bool)
+
+
+def test_longest_path_follows_the_line_not_the_spur():
+    skel = _skeleton_with_spur()
+    path = longest_skeleton_path(skel)
+    ends = {tuple(path[0]), tuple(path[-1])}
+    assert ends == {(5, 20), (95, 20)}
+    assert not np.any(path[:, 1] < 20)  # no pixel of the spur
+    assert len(path) == 91
+
+
+def test_longest_path_ignores_the_spur_even_when_q1_is_on_it():
+    skel = _skeleton_with_spur()
+    distance = np.zeros(skel.shape)
+    distance[5, 50] = 10.0  # the spur's tip is the most "central" pixel
+    path = longest_skeleton_path(skel, distance)
+    assert {tuple(path[0]), tuple(path[-1])} == {(5, 20), (95, 20)}
+
+
+def test_longest_path_of_an_empty_skeleton_is_empty():
+    assert longest_skeleton_path(np.zeros((10, 10), bool)).shape == (0, 2)
+
+
+def test_centerline_of_a_bar_is_its_axis_at_subpixel_precision():
+    mask = np.zeros((60, 200), bool)
+    mask[25:36, 20:181] = True  # an 11 px wide bar, axis at row 30
+    c = extract_centerline(mask)
+    assert c.dtype == float and c.shape[1] == 2
+    # thinning hooks a square end towards a corner by about a pixel; the body is exact
+    assert np.allclose(c[:, 1], 30.0, atol=1.0)
+    assert np.allclose(c[10:-10, 1], 30.0, atol=0.25)
+    assert abs(c[:, 0].min() - 20) < 8 and abs(c[:, 0].max() - 180) < 8
+
+
+def test_centerline_of_a_diagonal_is_smooth():
+    img = np.zeros((200, 200), np.uint8)
+    cv2.line(img, (20, 30), (180, 150), 1, 11)
+    c = extract_centerline(img.astype(bool))
+    # distance of each point from the drawn axis y = 30 + 0.75 (x - 20)
+    dist = np.abs(0.75 * (c[:, 0] - 20) - (c[:, 1] - 30)) / 1.25
+    assert np.median(dist) < 0.5
+
+
+def test_smooth_path_keeps_short_paths_and_reduces_staircase():
+    assert np.array_equal(smooth_path(np.array([[0, 0], [1, 1]])), [[0.0, 0.0], [1.0, 1.0]])
+    steps = np.array([[i, i // 2] for i in range(40)])  # a 1:2 staircase
+    smooth = smooth_path(steps, window_px=9)
+    resid_raw = np.abs(steps[:, 1] - steps[:, 0] / 2.0)
+    resid = np.abs(smooth[5:-5, 1] - smooth[5:-5, 0] / 2.0)
+    assert resid.max() < resid_raw.max()
