@@ -62,3 +62,5 @@ LR_DONE = "next.done"
 LR_SUCCESS = "next.success"
 LR_IS_INTERVENTION = "complementary_info.is_intervention"
 LR_POLICY_ACTION = "complementary_info.policy_action"
+INFO_PERCEPTION = "perception"  # image mode: ok, source, failure, counters, centerline_px
+INFO_EXECUTED_ACTION = "executed_action"  # the normalised action actually executed

@@ -49,6 +49,7 @@ from cathlog.errors import ActionError, ConfigError
 from cathlog.sim.camera import Camera, CameraConfig, Frame
 from cathlog.sim.catheter import CatheterConfig, CatheterSim
 from cathlog.sim.phantom import Phantom, load_phantom
+from cathlog.vision.perception import PerceptionConfig
 
 NEXT_BIFURCATION_SCALE_PX = 400.0
 
@@ -58,7 +59,7 @@ class EnvConfig:
     """Everything that defines an episode; saved with every recording."""
 
     phantom: str = K.DEFAULT_PHANTOM  # built-in name or path to a cathlog.phantom/1 file
-    obs_mode: str = "privileged"  # "privileged": ground-truth pose
+    obs_mode: str = "image"  # "image": perceived from the frame; "privileged": ground truth
     max_steps: int = 20  # the paper: step count exceeding 20 ends the episode
     push_limit_mm: float = 500.0  # the paper: cumulative push over 500 mm ends it
     max_translation_mm: float = 15.0  # action 1.0 = this push per step
@@ -75,6 +76,7 @@ class EnvConfig:
     alignment_penalty: float = 1.0
     catheter: CatheterConfig = field(default_factory=CatheterConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
+    perception: PerceptionConfig = field(default_factory=PerceptionConfig)
 
     def __post_init__(self) -> None:
         if self.obs_mode not in ("privileged", "image"):
@@ -148,6 +150,17 @@ class BifurcationNavEnv(gym.Env):
         self._route_length = self.phantom.route_length()
         self._max_offset_px = config.catheter.max_offset_mm / spec.mm_per_px
         self._camera_rng = np.random.default_rng(0)
+        self.perceiver = None
+        if config.obs_mode == "image":
+            from cathlog.vision.perception import Perceiver
+
+            self.perceiver = Perceiver(
+                config.perception,
+                entry_px=self.camera.to_px(self.phantom.entry_point),
+                bend_px=config.catheter.bend_length_mm / spec.mm_per_px,
+                vessel_mask=self.camera.vessel_mask,
+                acquire=self._reacquire,
+            )
         self._clear_episode()
 
     # --- Gymnasium API -----------------------------------------------------------------------
@@ -159,8 +172,10 @@ class BifurcationNavEnv(gym.Env):
         # The camera gets its own stream, so that rendering or not never changes the physics.
         self._camera_rng = np.random.default_rng(int(self.np_random.integers(2**62)))
         self._clear_episode()
+        if self.perceiver is not None:
+            self.perceiver.reset()
         self._distance = self._tree_distance()
-        obs = self.observe(self.true_pose())
+        obs = self.observe(self._pose_for_obs())
         return obs, self._info({t: 0.0 for t in K.REWARD_TERMS}, failure="")
 
     def step(self, action):
@@ -235,7 +250,7 @@ class BifurcationNavEnv(gym.Env):
         truncated = failure == "max_steps"
         reward = float(sum(terms.values()))
         self._return += reward
-        obs = self.observe(true)
+        obs = self.observe(self._pose_for_obs())
         return obs, reward, terminated, truncated, self._info(terms, failure)
 
     def render(self):
@@ -250,6 +265,35 @@ class BifurcationNavEnv(gym.Env):
         if self._frame is None:
             self._frame = self.camera.render(self.sim, self._camera_rng)
         return self._frame
+
+    def _reacquire(self) -> np.ndarray:
+        """A fresh frame of the same state (the robot pauses and grabs another image)."""
+        self._frame = self.camera.render(self.sim, self._camera_rng)
+        return self._frame.image
+
+    def _pose_for_obs(self) -> Pose2D:
+        """The pose the observation is made of: ground truth, or perceived in image mode."""
+        if self.perceiver is None:
+            return self.true_pose()
+        self._perceived = self.perceiver.perceive(self.frame().image)
+        est = self._perceived.estimate
+        if est.ok:
+            pose = Pose2D(
+                est.tip_px, est.heading, est.bend_offset_px, self._perceived.next_bifurcation_px
+            )
+        elif self._last_perceived_pose is not None:
+            pose = self._last_perceived_pose  # lost since the start of the run: hold the last
+        else:  # nothing seen yet this episode: the catheter is at the entry, as inserted
+            pose = Pose2D(
+                self.camera.to_px(self.phantom.entry_point), np.array([1.0, 0.0]), 0.0, math.inf
+            )
+        self._last_perceived_pose = pose
+        return pose
+
+    @property
+    def perceived(self):
+        """The last :class:`~cathlog.vision.perception.Perceived` (image mode), else None."""
+        return self._perceived
 
     def true_pose(self) -> Pose2D:
         """Ground truth as a :class:`Pose2D`, without rendering."""
@@ -321,6 +365,8 @@ class BifurcationNavEnv(gym.Env):
         self._distance = 0.0
         self._step_rotation_deg = 0.0
         self._step_moves = 0
+        self._perceived = None
+        self._last_perceived_pose: Pose2D | None = None
 
     def _check_action(self, action) -> np.ndarray:
         a = np.asarray(action, dtype=np.float64)
@@ -360,6 +406,14 @@ class BifurcationNavEnv(gym.Env):
         ahead = self.next_branch_mm()
         info[K.INFO_IS_SUCCESS] = terms["success"] > 0
         info[K.INFO_AT_BIFURCATION] = ahead <= self.config.bifurcation_zone_mm
+        if self.perceiver is not None:
+            # detection from the image: the perceived tip near a roadmap bifurcation ahead
+            zone_px = self.config.bifurcation_zone_mm / self.camera.spec.mm_per_px
+            perceived = self._last_perceived_pose
+            info[K.INFO_AT_BIFURCATION] = perceived.next_bifurcation_px <= zone_px
+            info[K.INFO_TRUE_POSE] = self.true_pose().as_dict()
+            info[K.INFO_PERCEIVED_POSE] = perceived.as_dict()
+            info[K.INFO_PERCEPTION] = self._perceived.summary()
         info[K.INFO_VESSEL] = pose.vessel
         info[K.INFO_TIP_PX] = self.camera.to_px(pose.tip)
         info[K.INFO_CONTACT_FORCE] = pose.contact_force
@@ -370,7 +424,7 @@ class BifurcationNavEnv(gym.Env):
         info["episode_return"] = self._return
         info["pushed_mm"] = self.sim.state.pushed_total
         info["branch_events"] = list(self.sim.state.events)
-        info["executed_action"] = self._prev_action.copy()
+        info[K.INFO_EXECUTED_ACTION] = self._prev_action.copy()
         info["moves"] = self._step_moves
         return info
 

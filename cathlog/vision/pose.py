@@ -20,6 +20,7 @@ import numpy as np
 
 from cathlog.errors import PerceptionError
 from cathlog.vision.geometry import (
+    ShaftLine,
     arc_length,
     bend_offset,
     fit_shaft_line,
@@ -104,6 +105,33 @@ def _proximal_part(centerline_px: np.ndarray, fraction: float) -> np.ndarray:
     s = arc_length(centerline_px)
     n = max(2, int(np.searchsorted(s, fraction * s[-1], side="right")))
     return centerline_px[:n]
+
+
+def shaft_at_bend(
+    centerline_px: np.ndarray, fraction: float, bend_px: float | None, window_px: float
+) -> ShaftLine:
+    """The proximal shaft line that D is measured from.
+
+    With ``bend_px`` (the bend's length in the image, px) known: the line through the point
+    where the bend starts, along the shaft's tangent there (a quadratic fitted to the
+    ``window_px`` of shaft before it, differentiated at its end, as for the tip heading). That
+    tangent is what the bend turns away from. A long catheter follows curved vessels, so a line
+    through the proximal 30 % of the whole centerline (``bend_px=None``, the paper's rule,
+    also the fallback when too little shaft is visible) points elsewhere.
+    """
+    if bend_px is not None:
+        s = arc_length(centerline_px)
+        end = s[-1] - bend_px
+        shaft = centerline_px[s <= end]
+        if end >= window_px and len(shaft) >= 3:
+            line = fit_shaft_line(shaft[arc_length(shaft) >= end - window_px])
+            direction = tip_heading(shaft, window_px)
+            point = shaft[-1].copy()
+            xy = np.array([point[0], -point[1]])
+            k = float(direction[1] / direction[0]) if abs(direction[0]) > 1e-6 else float("nan")
+            b = float(xy[1] - k * xy[0])
+            return ShaftLine(point, direction, k, b, line.rms_px)
+    return fit_shaft_line(_proximal_part(centerline_px, fraction))
 
 
 def _near_edge(p: np.ndarray, region: Roi, border_px: float) -> bool:
@@ -208,6 +236,8 @@ def _estimate_in(
     segmenter: Segmenter,
     entry_px: np.ndarray | None,
     shaft_fraction: float,
+    bend_px: float | None,
+    shaft_window_px: float,
     heading_arc_px: float,
     smooth_window_px: int,
     min_length_px: float,
@@ -246,7 +276,7 @@ def _estimate_in(
     centerline, rule = oriented
     if _near_edge(centerline[0], region, _EDGE_PX):
         centerline = _trim_cut_end(centerline, area)
-    shaft = fit_shaft_line(_proximal_part(centerline, shaft_fraction))
+    shaft = shaft_at_bend(centerline, shaft_fraction, bend_px, shaft_window_px)
     tip = centerline[-1].copy()
     return PoseEstimate(
         ok=True,
@@ -273,6 +303,8 @@ def estimate_pose(
     last_tip_px: np.ndarray | tuple[float, float] | None = None,
     roi_half_px: int = 160,
     shaft_fraction: float = 0.3,
+    bend_px: float | None = None,
+    shaft_window_px: float = 30.0,
     heading_arc_px: float = 40.0,
     smooth_window_px: int = 15,
     min_length_px: float = 30.0,
@@ -293,6 +325,10 @@ def estimate_pose(
         shaft_fraction: fraction of the centerline's arc length, from the proximal end, that
             the shaft line is fitted to (paper: 30 %); of the visible part when an ROI is
             searched, which keeps the fit near the bend.
+        bend_px: the catheter's bend length in the image, px (the robot knows its catheter):
+            when given, the shaft line is fitted to the ``shaft_window_px`` of centerline just
+            proximal to the bend (see :func:`shaft_at_bend`); None: the paper's 30 %.
+        shaft_window_px: length of that shaft stretch, px.
         heading_arc_px: distal stretch used for the tip heading, px; 40 px stays within the
             ~100 px constant-curvature bend, where a quadratic fits exactly enough.
         smooth_window_px: Savitzky-Golay window, px (path samples).
@@ -315,6 +351,8 @@ def estimate_pose(
         "segmenter": segmenter,
         "entry_px": entry,
         "shaft_fraction": shaft_fraction,
+        "bend_px": bend_px,
+        "shaft_window_px": shaft_window_px,
         "heading_arc_px": heading_arc_px,
         "smooth_window_px": smooth_window_px,
         "min_length_px": min_length_px,

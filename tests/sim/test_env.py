@@ -14,11 +14,12 @@ TINY = CameraConfig(width_px=96, height_px=72)
 
 
 def _env(**kw):
-    return BifurcationNavEnv(camera=TINY, **kw)
+    """API tests run on ground truth and a tiny camera; image mode is tested below."""
+    return BifurcationNavEnv(camera=TINY, obs_mode="privileged", **kw)
 
 
 def test_gymnasium_env_checker_passes():
-    env = gym.make(K.ENV_ID, render_mode="rgb_array", camera=TINY)
+    env = gym.make(K.ENV_ID, render_mode="rgb_array", camera=TINY, obs_mode="privileged")
     gym_check_env(env.unwrapped, skip_render_check=False)
 
 
@@ -156,3 +157,46 @@ def test_a_step_can_hold_several_moves():
     np.testing.assert_allclose(info["executed_action"], [0.8, 0.0])
     with pytest.raises(ActionError, match="finite"):
         env.move(float("nan"), 0.0)
+
+
+# --- image mode (the default): the observation comes from perception ---------------------------
+
+
+def test_image_mode_is_the_default_and_passes_the_checker():
+    env = gym.make(K.ENV_ID, render_mode="rgb_array")
+    assert env.unwrapped.config.obs_mode == "image"
+    gym_check_env(env.unwrapped, skip_render_check=True)
+
+
+def test_image_mode_perceives_close_to_the_truth_and_is_deterministic():
+    from cathlog.control.policies import HeuristicPolicy
+
+    def run(seed):
+        env = BifurcationNavEnv()
+        policy = HeuristicPolicy(env)
+        obs, info = env.reset(seed=seed)
+        out, errors = [obs], []
+        for _ in range(6):
+            obs, _, term, trunc, info = env.step(policy.act(obs))
+            out.append(obs)
+            true, seen = info[K.INFO_TRUE_POSE], info[K.INFO_PERCEIVED_POSE]
+            errors.append(np.hypot(*np.subtract(true["tip_px"], seen["tip_px"])))
+            if term or trunc:
+                break
+        return np.concatenate(out), errors, info
+
+    a, errors, info = run(2)
+    b, _, _ = run(2)
+    np.testing.assert_array_equal(a, b)
+    assert max(errors) < 5.0, errors
+    assert info[K.INFO_PERCEPTION]["ok"] and info[K.INFO_PERCEPTION]["failures"] == 0
+
+
+def test_image_mode_survives_an_invisible_catheter():
+    # a catheter drawn in the lumen's gray cannot be found: failures are counted, not raised
+    env = BifurcationNavEnv(camera=CameraConfig(catheter=178.0))
+    obs, info = env.reset(seed=0)
+    _, _, _, _, info = env.step(np.array([1.0, 0.0]))
+    p = info[K.INFO_PERCEPTION]
+    assert not p["ok"] and p["failures"] >= 2 and p["reacquisitions"] >= 2
+    assert np.isfinite(obs).all()
