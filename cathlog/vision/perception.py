@@ -69,6 +69,7 @@ class Perceived:
             "failures": c.failures,
             "reacquisitions": c.reacquisitions,
             "reuses": c.reuses,
+            "consecutive_failures": c.consecutive_failures,
         }
 
 

@@ -1,0 +1,161 @@
+"""``cathlog record``: run a scripted policy in a phantom and record every episode to MCAP.
+
+::
+
+    cathlog record --policy heuristic --episodes 20 --phantom renal --seed 0 --out recordings/r
+
+writes ``OUT/run.mcap`` (or ``OUT/run-NNNNN.mcap`` with ``--episodes-per-file``) and
+``OUT/record-config.json``, shows progress, and ends with one line: episodes, success rate,
+file size, path. Episode ``i`` is reset with seed ``seed + i``, as in ``cathlog sim``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from cathlog import constants as K
+from cathlog.errors import ConfigError
+
+POLICIES = ("heuristic", "random")
+RUN_FILE = "run.mcap"
+CONFIG_FILE = "record-config.json"
+
+
+@dataclass(frozen=True)
+class RecordConfig:
+    policy: str = "heuristic"  # heuristic | random
+    episodes: int = 10  # how many episodes to record
+    phantom: str = K.DEFAULT_PHANTOM  # built-in name or path to a cathlog.phantom/1 file
+    seed: int = 0  # episode i is reset with seed + i
+    out: str = ""  # run folder; "" = recordings/record-<policy>-<phantom>-seed<seed>
+    overwrite: bool = False  # replace an existing recording in the folder
+    frame_every: int = 1  # record the camera frame every N-th state; 0 = no frames
+    episodes_per_file: int = 0  # 0 = one file; N = a new run-NNNNN.mcap every N episodes
+    compression: str = "auto"  # auto (none with frames, zstd without) | none | zstd | lz4
+
+    def __post_init__(self) -> None:
+        if self.policy not in POLICIES:
+            raise ConfigError(f"--policy must be one of {', '.join(POLICIES)}, got {self.policy!r}")
+        if self.episodes < 1:
+            raise ConfigError(f"--episodes must be >= 1, got {self.episodes}")
+        if self.frame_every < 0:
+            raise ConfigError(f"--frame-every must be >= 0 (0: no frames), got {self.frame_every}")
+        if self.episodes_per_file < 0:
+            raise ConfigError(f"--episodes-per-file must be >= 0, got {self.episodes_per_file}")
+        if self.compression not in ("auto", "none", "zstd", "lz4"):
+            raise ConfigError(
+                f"--compression must be auto, none, zstd or lz4, got {self.compression!r}"
+            )
+
+    @property
+    def out_dir(self) -> Path:
+        name = Path(self.phantom).stem
+        return Path(self.out or f"recordings/record-{self.policy}-{name}-seed{self.seed}")
+
+    @property
+    def chunk_compression(self) -> str:
+        # Sensor noise leaves 960x720 frames ~67% of their size under zstd at ~3 ms each,
+        # more than an env step: store frames raw, compress everything else.
+        if self.compression == "auto":
+            return "none" if self.frame_every else "zstd"
+        return self.compression
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    d = RecordConfig()
+    parser.add_argument("--policy", default=d.policy, choices=POLICIES, help="scripted policy")
+    parser.add_argument("--episodes", type=int, default=d.episodes, help="episodes to record")
+    parser.add_argument("--phantom", default=d.phantom, help="built-in name or JSON path")
+    parser.add_argument("--seed", type=int, default=d.seed, help="episode i uses seed+i")
+    parser.add_argument("--out", default=d.out, help="run folder (default: under recordings/)")
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing recording")
+    parser.add_argument(
+        "--frame-every", type=int, default=d.frame_every, help="frame every N states; 0: none"
+    )
+    parser.add_argument(
+        "--episodes-per-file", type=int, default=d.episodes_per_file, help="0: one file"
+    )
+    parser.add_argument(
+        "--compression", default=d.compression, help="auto | none | zstd | lz4 (MCAP chunks)"
+    )
+
+
+def _phantom_file(phantom_path: str) -> Path | None:
+    """The file a loaded phantom came from (built-ins live beside cathlog.sim)."""
+    if phantom_path.startswith("builtin:"):
+        import cathlog.sim
+
+        return Path(cathlog.sim.__file__).parent / "phantoms" / f"{phantom_path[8:]}.json"
+    path = Path(phantom_path)
+    return path if path.is_file() else None
+
+
+def run(config: RecordConfig, progress: bool = True) -> dict[str, object]:
+    """Record ``config.episodes`` episodes; returns the one-line summary's numbers."""
+    from tqdm import tqdm
+
+    from cathlog.control.rollout import make_policy
+    from cathlog.record.wrapper import RecordEpisodes
+    from cathlog.record.writer import Recorder
+    from cathlog.sim.env import BifurcationNavEnv
+
+    env = BifurcationNavEnv(phantom=config.phantom)
+    out = config.out_dir
+    split = config.episodes_per_file or None
+    path = out if split else out / RUN_FILE
+    full_config = {"record": asdict(config), "env": asdict(env.config)}
+    recorder = Recorder(
+        path,
+        config=full_config,
+        seed=config.seed,
+        phantom=_phantom_file(env.phantom.path),
+        overwrite=config.overwrite,
+        episodes_per_file=split,
+        compression=config.chunk_compression,
+    )
+    successes = 0
+    with recorder:
+        wrapped = RecordEpisodes(env, recorder, frame_every=config.frame_every)
+        policy = make_policy(config.policy, wrapped, config.seed)
+        bar = tqdm(range(config.episodes), desc="record", unit="ep", disable=not progress)
+        for i in bar:
+            obs, _ = wrapped.reset(seed=config.seed + i)
+            policy.reset()
+            done = False
+            while not done:
+                obs, _, terminated, truncated, info = wrapped.step(policy.act(obs))
+                done = terminated or truncated
+            successes += bool(info[K.INFO_IS_SUCCESS])
+            bar.set_postfix(success=f"{successes}/{i + 1}")
+    (out / CONFIG_FILE).write_text(json.dumps(full_config, indent=2, default=str) + "\n")
+    size = sum(p.stat().st_size for p in recorder.paths)
+    return {
+        "episodes": config.episodes,
+        "successes": successes,
+        "bytes": size,
+        "path": str(path),
+    }
+
+
+def main(args: argparse.Namespace) -> int:
+    config = RecordConfig(
+        policy=args.policy,
+        episodes=args.episodes,
+        phantom=args.phantom,
+        seed=args.seed,
+        out=args.out,
+        overwrite=args.overwrite,
+        frame_every=args.frame_every,
+        episodes_per_file=args.episodes_per_file,
+        compression=args.compression,
+    )
+    r = run(config)
+    rate = r["successes"] / r["episodes"]  # type: ignore[operator]
+    print(
+        f"recorded {r['episodes']} episodes, success rate {rate:.1%} "
+        f"({r['successes']}/{r['episodes']}), {r['bytes'] / 1e6:.1f} MB -> {r['path']}"
+    )
+    return 0

@@ -1,0 +1,624 @@
+"""Every message cathlog records: its topic, its protobuf schema and its Python record.
+
+This is the one module the recorder, the reader, the converter, the analysis and the rerun
+exporter share. Each topic has
+
+* a protobuf message: foxglove's well-known schemas where one fits (so a recording opens in
+  Foxglove and in ``rerun file.mcap`` with images, poses and logs visible), else a cathlog
+  message of package ``cathlog.v1`` built at import time from a ``FileDescriptorProto`` (no
+  ``protoc``; the package name carries the schema's major version);
+* for cathlog's own messages, a frozen dataclass with ``to_proto()`` and ``from_proto()``, so a
+  record reads back as the record that was written.
+
+Times. Every record carries ``sim_time_s``, the simulation time since the episode's reset
+(s). The MCAP ``log_time`` (and ``publish_time``) is the *run clock*: simulation time in ns,
+where each episode's clock continues where the previous episode's ended, so log times never
+go back through a file. No wall clock is ever written: two runs with the same seed write the
+same data.
+
+Frames and steps. A camera frame, a tip pose and a skeleton belong to the step whose
+``log_time`` they share: step ``t`` holds the observation ``s_t`` the action was chosen on,
+the action ``a_t``, and the reward, termination and truncation that followed it (LeRobot's
+``observation`` / ``action`` / ``next.*`` convention); its frame is the image of ``s_t``.
+
+Image coordinates (px): x right, y down, origin at the top-left corner of the top-left pixel
+(Foxglove's image convention). Headings (deg) are measured in the image with y *up*
+(counter-clockwise positive), as in the env's observation.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import numpy as np
+from foxglove_schemas_protobuf.Color_pb2 import Color
+from foxglove_schemas_protobuf.ImageAnnotations_pb2 import ImageAnnotations
+from foxglove_schemas_protobuf.Log_pb2 import Log
+from foxglove_schemas_protobuf.Point2_pb2 import Point2
+from foxglove_schemas_protobuf.PointsAnnotation_pb2 import PointsAnnotation
+from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
+from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
+from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+
+from cathlog.constants import (
+    ACTION_NAMES,
+    OBS_NAMES,
+    REWARD_TERMS,
+    SOURCE_EXPERT,
+    SOURCE_FUZZY,
+    SOURCE_POLICY,
+)
+from cathlog.errors import RecordingError
+
+# --- versions ------------------------------------------------------------------------------
+# Bump the number when a field changes meaning or is removed (and the proto package with it);
+# appending a field with a new number is compatible and needs no bump.
+SCHEMA_VERSION = "cathlog.record/1"
+PROTO_PACKAGE = "cathlog.v1"
+
+# --- topics --------------------------------------------------------------------------------
+TOPIC_IMAGE = "/camera/image"  # foxglove.RawImage, mono8 (or rgb8)
+TOPIC_TIP = "/catheter/tip"  # foxglove.PoseInFrame, frame "image", px
+TOPIC_SKELETON = "/catheter/skeleton"  # foxglove.ImageAnnotations: a LINE_STRIP, px
+TOPIC_STEP = "/step"  # cathlog.v1.Step
+TOPIC_PERCEPTION = "/perception"  # cathlog.v1.Perception
+TOPIC_CORRECTION = "/expert/correction"  # cathlog.v1.ExpertCorrection
+TOPIC_FUZZY = "/fuzzy/step"  # cathlog.v1.FuzzyStep
+TOPIC_SUMMARY = "/episode/summary"  # cathlog.v1.EpisodeSummary
+TOPIC_LOG = "/log"  # foxglove.Log
+
+# --- metadata records (name -> keys); every value is a string ------------------------------
+META_RECORDING = "cathlog"
+KEY_SCHEMA_VERSION = "schema_version"
+KEY_SEED = "seed"  # "" when none was given
+KEY_PHANTOM_NAME = "phantom_name"
+KEY_PHANTOM_FORMAT = "phantom_format"
+KEY_PHANTOM_FILE = "phantom_file"  # the attachment's name
+KEY_GIT_COMMIT = "git_commit"  # "" outside a git checkout
+KEY_FILE_INDEX = "file_index"  # 0, 1, ... when a run is split into several files
+KEY_EPISODES_PER_FILE = "episodes_per_file"  # "" when not split
+META_VERSIONS = "versions"  # distribution name -> version ("" when not installed)
+META_CONFIG = "config"
+KEY_CONFIG_JSON = "json"  # the full config as JSON, keys sorted
+META_NAMES = "names"  # JSON lists naming the elements of repeated fields
+KEY_OBS_NAMES = "observation"
+KEY_ACTION_NAMES = "action"
+KEY_REWARD_TERMS = "reward_terms"
+KEY_FUZZY_SETS = "fuzzy_sets"
+META_RECOVERY = "cathlog.recovery"  # written by `cathlog recover` into the file it writes
+
+# distributions whose versions every recording names
+VERSIONED_DISTRIBUTIONS: tuple[str, ...] = (
+    "cathlog",
+    "torch",
+    "stable-baselines3",
+    "gymnasium",
+    "mcap",
+    "mcap-protobuf-support",
+    "foxglove-schemas-protobuf",
+    "protobuf",
+    "numpy",
+)
+
+# --- attachments ---------------------------------------------------------------------------
+MEDIA_JSON = "application/json"
+MEDIA_PNG = "image/png"
+ATTACH_EXPERT_PREFIX = "expert/"  # expert pose images: "expert/<name>.png"
+
+# --- names of repeated elements ------------------------------------------------------------
+FUZZY_SETS: tuple[str, ...] = ("NL", "NS", "Z", "PS", "PL")
+SOURCES: tuple[str, ...] = (SOURCE_POLICY, SOURCE_EXPERT, SOURCE_FUZZY)
+FRAME_CAMERA = "camera"  # frame_id of /camera/image
+FRAME_IMAGE = "image"  # frame_id of /catheter/tip: image px, x right, y down, z into image
+DEFAULT_NAMES: dict[str, tuple[str, ...]] = {
+    KEY_OBS_NAMES: OBS_NAMES,
+    KEY_ACTION_NAMES: ACTION_NAMES,
+    KEY_REWARD_TERMS: REWARD_TERMS,
+    KEY_FUZZY_SETS: FUZZY_SETS,
+}
+
+
+# --- the cathlog.v1 protobuf package, built at import time ------------------------------------
+_F = descriptor_pb2.FieldDescriptorProto
+_SCALARS = {
+    "double": _F.TYPE_DOUBLE,
+    "float": _F.TYPE_FLOAT,
+    "uint32": _F.TYPE_UINT32,
+    "int64": _F.TYPE_INT64,
+    "bool": _F.TYPE_BOOL,
+    "string": _F.TYPE_STRING,
+}
+
+# message -> fields (number, name, type, repeated). Numbers never change once released;
+# append new fields with new numbers.
+_PROTO_SPEC: dict[str, tuple[tuple[int, str, str, bool], ...]] = {
+    "Vec2": ((1, "x", "double", False), (2, "y", "double", False)),
+    "NamedValue": ((1, "name", "string", False), (2, "value", "double", False)),
+    "Pose2": (
+        (1, "tip_px", "Vec2", False),
+        (2, "heading_deg", "double", False),
+        (3, "bend_offset_px", "double", False),
+    ),
+    "Step": (
+        (1, "episode", "uint32", False),
+        (2, "step", "uint32", False),
+        (3, "sim_time_s", "double", False),
+        (4, "observation", "float", True),
+        (5, "action", "float", True),
+        (6, "policy_action", "float", True),
+        (7, "reward", "double", False),
+        (8, "reward_terms", "NamedValue", True),
+        (9, "terminated", "bool", False),
+        (10, "truncated", "bool", False),
+        (11, "source", "string", False),
+        (12, "is_intervention", "bool", False),
+        (13, "is_success", "bool", False),
+        (14, "failure", "string", False),
+        (15, "at_bifurcation", "bool", False),
+        (16, "vessel", "string", False),
+        (17, "target_distance_mm", "double", False),
+        (18, "contact_force", "double", False),
+    ),
+    "Perception": (
+        (1, "episode", "uint32", False),
+        (2, "step", "uint32", False),
+        (3, "sim_time_s", "double", False),
+        (4, "ok", "bool", False),
+        (5, "failure", "string", False),
+        (6, "centerline_px", "Vec2", True),
+        (7, "perceived", "Pose2", False),
+        (8, "truth", "Pose2", False),
+        (9, "skeleton_px", "uint32", False),
+        (10, "consecutive_failures", "uint32", False),
+        (11, "total_failures", "uint32", False),
+    ),
+    "ExpertCorrection": (
+        (1, "episode", "uint32", False),
+        (2, "step", "uint32", False),
+        (3, "sim_time_s", "double", False),
+        (4, "bifurcation", "string", False),
+        (5, "target", "Pose2", False),
+        (6, "start", "Pose2", False),
+        (7, "final", "Pose2", False),
+        (8, "e_trans_start_mm", "double", False),
+        (9, "e_rot_start_deg", "double", False),
+        (10, "e_trans_final_mm", "double", False),
+        (11, "e_rot_final_deg", "double", False),
+        (12, "iterations", "uint32", False),
+        (13, "success", "bool", False),
+        (14, "outcome", "string", False),
+        (15, "policy_action", "float", True),
+    ),
+    "FuzzyStep": (
+        (1, "episode", "uint32", False),
+        (2, "step", "uint32", False),
+        (3, "iteration", "uint32", False),
+        (4, "sim_time_s", "double", False),
+        (5, "e_trans_mm", "double", False),
+        (6, "e_rot_deg", "double", False),
+        (7, "membership_trans", "double", True),
+        (8, "membership_rot", "double", True),
+        (9, "rule_activation", "double", True),
+        (10, "translation", "double", False),
+        (11, "rotation", "double", False),
+        (12, "pose", "Pose2", False),
+    ),
+    "BifurcationError": (
+        (1, "bifurcation", "string", False),
+        (2, "e_trans_mm", "double", False),
+        (3, "e_rot_deg", "double", False),
+    ),
+    "EpisodeSummary": (
+        (1, "episode", "uint32", False),
+        (2, "length", "uint32", False),
+        (3, "episode_return", "double", False),
+        (4, "success", "bool", False),
+        (5, "sim_time_s", "double", False),
+        (6, "failure", "string", False),
+        (7, "interventions", "uint32", False),
+        (8, "corrections", "uint32", False),
+        (9, "bifurcation_errors", "BifurcationError", True),
+        (10, "seed", "int64", False),
+        (11, "has_seed", "bool", False),
+        (12, "final_observation", "float", True),
+        (13, "target_distance_mm", "double", False),
+    ),
+}
+
+
+def _build_proto_classes() -> dict[str, type]:
+    fdp = descriptor_pb2.FileDescriptorProto(
+        name="cathlog/v1/record.proto", package=PROTO_PACKAGE, syntax="proto3"
+    )
+    for message_name, fields in _PROTO_SPEC.items():
+        message = fdp.message_type.add(name=message_name)
+        for number, name, type_name, repeated in fields:
+            f = message.field.add(name=name, number=number)
+            f.label = _F.LABEL_REPEATED if repeated else _F.LABEL_OPTIONAL
+            if type_name in _SCALARS:
+                f.type = _SCALARS[type_name]
+            else:
+                f.type = _F.TYPE_MESSAGE
+                f.type_name = f".{PROTO_PACKAGE}.{type_name}"
+    pool = descriptor_pool.DescriptorPool()
+    pool.Add(fdp)
+    return {
+        name: message_factory.GetMessageClass(pool.FindMessageTypeByName(f"{PROTO_PACKAGE}.{name}"))
+        for name in _PROTO_SPEC
+    }
+
+
+PROTO: dict[str, type] = _build_proto_classes()
+Vec2Proto = PROTO["Vec2"]
+Pose2Proto = PROTO["Pose2"]
+StepProto = PROTO["Step"]
+PerceptionProto = PROTO["Perception"]
+ExpertCorrectionProto = PROTO["ExpertCorrection"]
+FuzzyStepProto = PROTO["FuzzyStep"]
+EpisodeSummaryProto = PROTO["EpisodeSummary"]
+
+# topic -> protobuf class of its messages: what the writer registers and the reader expects
+TOPIC_TYPES: dict[str, type] = {
+    TOPIC_IMAGE: RawImage,
+    TOPIC_TIP: PoseInFrame,
+    TOPIC_SKELETON: ImageAnnotations,
+    TOPIC_STEP: StepProto,
+    TOPIC_PERCEPTION: PerceptionProto,
+    TOPIC_CORRECTION: ExpertCorrectionProto,
+    TOPIC_FUZZY: FuzzyStepProto,
+    TOPIC_SUMMARY: EpisodeSummaryProto,
+    TOPIC_LOG: Log,
+}
+TOPICS: tuple[str, ...] = tuple(TOPIC_TYPES)
+
+
+# --- Python records -------------------------------------------------------------------------
+def _floats(values: Any) -> list[float]:
+    return [float(v) for v in np.asarray(values, dtype=np.float64).ravel()]
+
+
+@dataclass(frozen=True)
+class Pose2:
+    """A catheter pose in the image: tip (px), heading (deg, y up, CCW) and bend offset D (px).
+
+    ``tip_px`` is (x, y) with x right and y down, as every image coordinate here.
+    """
+
+    tip_px: tuple[float, float] = (0.0, 0.0)
+    heading_deg: float = 0.0
+    bend_offset_px: float = 0.0
+
+    def to_proto(self) -> Any:
+        x, y = self.tip_px
+        return Pose2Proto(
+            tip_px=Vec2Proto(x=float(x), y=float(y)),
+            heading_deg=float(self.heading_deg),
+            bend_offset_px=float(self.bend_offset_px),
+        )
+
+    @classmethod
+    def from_proto(cls, msg: Any) -> Pose2:
+        return cls((msg.tip_px.x, msg.tip_px.y), msg.heading_deg, msg.bend_offset_px)
+
+
+class _Record:
+    """Shared ``to_proto`` / ``from_proto`` of the records below (one topic each).
+
+    The conversion follows the protobuf field: a Pose2 is a ``Pose2``, repeated NamedValue a
+    ``dict``, repeated Vec2 an (N, 2) array, repeated BifurcationError a tuple of them, other
+    repeated fields a tuple of floats.
+    """
+
+    TOPIC: ClassVar[str]
+    PROTO_NAME: ClassVar[str]
+
+    def to_proto(self) -> Any:
+        msg = PROTO[self.PROTO_NAME]()
+        for f in dataclasses.fields(self):  # type: ignore[arg-type]
+            _set_field(msg, f.name, getattr(self, f.name))
+        return msg
+
+    @classmethod
+    def from_proto(cls, msg: Any) -> Any:
+        return cls(**{f.name: _get_field(msg, f.name) for f in dataclasses.fields(cls)})  # type: ignore[arg-type]
+
+
+def _message_type(msg: Any, name: str) -> str:
+    fd = msg.DESCRIPTOR.fields_by_name[name]
+    return fd.message_type.name if fd.message_type is not None else ""
+
+
+def _set_field(msg: Any, name: str, value: Any) -> None:
+    kind = _message_type(msg, name)
+    target = getattr(msg, name)
+    if kind == "Pose2":
+        target.CopyFrom(value.to_proto())
+    elif kind == "NamedValue":
+        for term, v in value.items():
+            target.add(name=term, value=float(v))
+    elif kind == "BifurcationError":
+        for e in value:
+            target.add(**dataclasses.asdict(e))
+    elif kind == "Vec2":
+        for x, y in np.asarray(value, dtype=np.float64).reshape(-1, 2):
+            target.add(x=float(x), y=float(y))
+    elif msg.DESCRIPTOR.fields_by_name[name].is_repeated:
+        target.extend(_floats(value))
+    else:
+        setattr(msg, name, value)
+
+
+def _get_field(msg: Any, name: str) -> Any:
+    kind = _message_type(msg, name)
+    raw = getattr(msg, name)
+    if kind == "Pose2":
+        return Pose2.from_proto(raw)
+    if kind == "NamedValue":
+        return {t.name: t.value for t in raw}
+    if kind == "BifurcationError":
+        return tuple(BifurcationError(e.bifurcation, e.e_trans_mm, e.e_rot_deg) for e in raw)
+    if kind == "Vec2":
+        return np.array([(p.x, p.y) for p in raw], dtype=np.float64).reshape(-1, 2)
+    if msg.DESCRIPTOR.fields_by_name[name].is_repeated:
+        return tuple(raw)
+    return raw
+
+
+@dataclass(frozen=True)
+class Step(_Record):
+    """One env step: observation ``s_t``, action ``a_t`` and what followed (reward, done).
+
+    ``action`` is the action executed (the expert's or the fuzzy controller's while it
+    corrects), ``policy_action`` the one the policy proposed. ``reward_terms`` maps each
+    ``info["reward_<term>"]`` term name (without the prefix) to its value.
+    """
+
+    TOPIC: ClassVar[str] = TOPIC_STEP
+    PROTO_NAME: ClassVar[str] = "Step"
+
+    episode: int
+    step: int
+    sim_time_s: float  # time of s_t since the episode's reset, s
+    observation: tuple[float, ...]
+    action: tuple[float, ...]
+    policy_action: tuple[float, ...] = ()
+    reward: float = 0.0
+    reward_terms: dict[str, float] = field(default_factory=dict)
+    terminated: bool = False
+    truncated: bool = False
+    source: str = SOURCE_POLICY  # policy | expert | fuzzy
+    is_intervention: bool = False
+    is_success: bool = False
+    failure: str = ""  # "" while none; else the env's failure name
+    at_bifurcation: bool = False
+    vessel: str = ""
+    target_distance_mm: float = 0.0  # mm
+    contact_force: float = 0.0  # the env's contact force, in its units
+
+    def __post_init__(self) -> None:
+        if self.source not in SOURCES:
+            raise RecordingError(
+                f"step source {self.source!r} is not one of {SOURCES}; use the constants "
+                "SOURCE_POLICY, SOURCE_EXPERT or SOURCE_FUZZY from cathlog.constants"
+            )
+
+
+@dataclass(frozen=True)
+class Perception(_Record):
+    """What the vision pipeline made of one frame, beside the simulator's ground truth.
+
+    ``centerline_px`` is the skeleton polyline, shape (N, 2), (x, y) px. ``skeleton_px`` counts
+    skeleton pixels; the failure counters count frames since the episode's reset.
+    """
+
+    TOPIC: ClassVar[str] = TOPIC_PERCEPTION
+    PROTO_NAME: ClassVar[str] = "Perception"
+
+    episode: int
+    step: int
+    sim_time_s: float
+    ok: bool
+    failure: str = ""
+    centerline_px: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    perceived: Pose2 = Pose2()
+    truth: Pose2 = Pose2()
+    skeleton_px: int = 0
+    consecutive_failures: int = 0
+    total_failures: int = 0
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Perception):
+            return NotImplemented
+        mine, theirs = dataclasses.astuple(self), dataclasses.astuple(other)
+        return all(
+            np.array_equal(a, b) if isinstance(a, np.ndarray) else a == b
+            for a, b in zip(mine, theirs, strict=True)
+        )
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+@dataclass(frozen=True)
+class ExpertCorrection(_Record):
+    """One expert-in-the-loop correction at a bifurcation (paper Alg. 1).
+
+    ``target`` is the expert pose (D_target, P_target); ``start`` and ``final`` the catheter's
+    pose before and after the fuzzy loop. e_trans = ||P_target - P_current|| (mm),
+    e_rot = the rotation error derived from D_target - D_current (deg). ``policy_action`` is
+    the policy's action the correction replaced.
+    """
+
+    TOPIC: ClassVar[str] = TOPIC_CORRECTION
+    PROTO_NAME: ClassVar[str] = "ExpertCorrection"
+
+    episode: int
+    step: int
+    sim_time_s: float
+    bifurcation: str
+    target: Pose2
+    start: Pose2
+    final: Pose2
+    e_trans_start_mm: float
+    e_rot_start_deg: float
+    e_trans_final_mm: float
+    e_rot_final_deg: float
+    iterations: int
+    success: bool
+    outcome: str = ""  # e.g. "converged", "max_iterations", "perception_failed"
+    policy_action: tuple[float, ...] = ()
+
+
+@dataclass(frozen=True)
+class FuzzyStep(_Record):
+    """One iteration of the fuzzy pose controller.
+
+    ``membership_trans`` / ``membership_rot``: degree of each set of ``FUZZY_SETS`` (5 each);
+    ``rule_activation``: the 5x5 rule strengths, row-major (translation set, rotation set);
+    ``translation`` / ``rotation``: the crisp outputs (action units, [-1, 1]); ``pose``: the
+    catheter pose after the command.
+    """
+
+    TOPIC: ClassVar[str] = TOPIC_FUZZY
+    PROTO_NAME: ClassVar[str] = "FuzzyStep"
+
+    episode: int
+    step: int
+    iteration: int
+    sim_time_s: float
+    e_trans_mm: float
+    e_rot_deg: float
+    membership_trans: tuple[float, ...]
+    membership_rot: tuple[float, ...]
+    rule_activation: tuple[float, ...]
+    translation: float
+    rotation: float
+    pose: Pose2 = Pose2()
+
+
+@dataclass(frozen=True)
+class BifurcationError:
+    """The deviation from the expert pose left at one bifurcation (mm, deg)."""
+
+    bifurcation: str
+    e_trans_mm: float
+    e_rot_deg: float
+
+
+@dataclass(frozen=True)
+class EpisodeSummary(_Record):
+    """One finished episode. ``length`` counts steps; ``episode_return`` sums their rewards."""
+
+    TOPIC: ClassVar[str] = TOPIC_SUMMARY
+    PROTO_NAME: ClassVar[str] = "EpisodeSummary"
+
+    episode: int
+    length: int
+    episode_return: float
+    success: bool
+    sim_time_s: float  # the episode's duration, s
+    failure: str = ""
+    interventions: int = 0  # steps with is_intervention
+    corrections: int = 0  # expert corrections
+    bifurcation_errors: tuple[BifurcationError, ...] = ()
+    seed: int = 0  # the reset seed, when has_seed
+    has_seed: bool = False
+    final_observation: tuple[float, ...] = ()
+    target_distance_mm: float = 0.0  # at the end, mm
+
+
+RECORD_TYPES: dict[str, type[_Record]] = {
+    cls.TOPIC: cls for cls in (Step, Perception, ExpertCorrection, FuzzyStep, EpisodeSummary)
+}
+
+
+# --- foxglove messages ----------------------------------------------------------------------
+def _timestamp(msg: Any, log_time_ns: int) -> None:
+    msg.timestamp.FromNanoseconds(log_time_ns)
+
+
+def image_message(image: np.ndarray, log_time_ns: int) -> RawImage:
+    """A foxglove.RawImage of a uint8 frame: (H, W) as mono8, (H, W, 3) as rgb8."""
+    image = np.asarray(image)
+    if (
+        image.dtype != np.uint8
+        or image.ndim not in (2, 3)
+        or (image.ndim == 3 and image.shape[2] != 3)
+    ):
+        raise RecordingError(
+            f"camera frame of dtype {image.dtype} and shape {image.shape} cannot be recorded; "
+            "expected uint8 of shape (H, W) (mono8) or (H, W, 3) (rgb8)"
+        )
+    height, width = image.shape[:2]
+    channels = 1 if image.ndim == 2 else 3
+    msg = RawImage(
+        frame_id=FRAME_CAMERA,
+        width=width,
+        height=height,
+        encoding="mono8" if channels == 1 else "rgb8",
+        step=width * channels,
+        data=np.ascontiguousarray(image).tobytes(),
+    )
+    _timestamp(msg, log_time_ns)
+    return msg
+
+
+def image_from_message(msg: RawImage) -> np.ndarray:
+    """The frame of a mono8 / rgb8 foxglove.RawImage: uint8, (H, W) or (H, W, 3)."""
+    channels = {"mono8": 1, "8UC1": 1, "rgb8": 3}.get(msg.encoding)
+    if channels is None:
+        raise RecordingError(
+            f"camera frame encoding {msg.encoding!r} is not supported; expected mono8 or rgb8"
+        )
+    rows = np.frombuffer(msg.data, dtype=np.uint8).reshape(msg.height, msg.step)
+    image = rows[:, : msg.width * channels]
+    return image if channels == 1 else image.reshape(msg.height, msg.width, 3)
+
+
+def tip_message(tip_px: Sequence[float], heading_deg: float, log_time_ns: int) -> PoseInFrame:
+    """A foxglove.PoseInFrame of the tip in frame ``image`` (px; x right, y down, z in).
+
+    A heading θ measured with y up is a rotation of -θ about the frame's z (into the image).
+    """
+    msg = PoseInFrame(frame_id=FRAME_IMAGE)
+    _timestamp(msg, log_time_ns)
+    msg.pose.position.x, msg.pose.position.y = float(tip_px[0]), float(tip_px[1])
+    half = -math.radians(heading_deg) / 2.0
+    msg.pose.orientation.z, msg.pose.orientation.w = math.sin(half), math.cos(half)
+    return msg
+
+
+def skeleton_message(points_px: np.ndarray, log_time_ns: int) -> ImageAnnotations:
+    """A foxglove.ImageAnnotations holding the skeleton as one LINE_STRIP ((N, 2) px)."""
+    points = np.asarray(points_px, dtype=np.float64).reshape(-1, 2)
+    line = PointsAnnotation(
+        type=PointsAnnotation.LINE_STRIP,
+        points=[Point2(x=float(x), y=float(y)) for x, y in points],
+        outline_color=Color(r=1.0, g=0.6, b=0.0, a=1.0),
+        thickness=2.0,
+    )
+    _timestamp(line, log_time_ns)
+    msg = ImageAnnotations(points=[line])
+    _timestamp(msg, log_time_ns)
+    return msg
+
+
+LOG_LEVELS: dict[str, int] = {
+    "debug": Log.DEBUG,
+    "info": Log.INFO,
+    "warning": Log.WARNING,
+    "error": Log.ERROR,
+    "fatal": Log.FATAL,
+}
+
+
+def log_message(text: str, level: str, log_time_ns: int, name: str = "cathlog") -> Log:
+    """A foxglove.Log; ``level`` is one of ``LOG_LEVELS``."""
+    if level not in LOG_LEVELS:
+        raise RecordingError(f"log level {level!r} is not one of {tuple(LOG_LEVELS)}")
+    msg = Log(level=LOG_LEVELS[level], message=text, name=name)
+    _timestamp(msg, log_time_ns)
+    return msg

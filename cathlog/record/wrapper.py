@@ -1,0 +1,196 @@
+"""``RecordEpisodes``: a Gymnasium wrapper that records every step of an env to a Recorder.
+
+Per step it writes a ``/step`` (the observation ``s_t`` the action was chosen on, the action
+executed, the policy's action, the reward and its ``info["reward_<term>"]`` terms, the end
+flags, the source and ``is_intervention``); per state (after reset and after every step)
+the camera frame every ``frame_every``-th state, the tip pose, and the perception result when
+the env puts one in ``info``; at the episode's end the ``/episode/summary``, after which the
+recorder flushes. Wrap it *outside* an expert-correction wrapper, so that the action it is
+given is the policy's and ``info`` says what was executed.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from cathlog import constants as K
+from cathlog.record import schema as s
+from cathlog.record.writer import Recorder
+
+INFO_EXECUTED_ACTION = K.INFO_EXECUTED_ACTION
+# Records (schema dataclasses: ExpertCorrection, FuzzyStep) a wrapper below emitted this step.
+INFO_RECORDS = "records"
+
+_HEADING = (K.OBS_NAMES.index("heading_cos"), K.OBS_NAMES.index("heading_sin"))
+# The perceived centerline is smoothed to sub-pixel at ~1 px spacing; every 5th point (and
+# the tip) draws the same curve and costs a fifth of the time to record.
+CENTERLINE_STRIDE = 5
+
+
+def decimate(points_px: np.ndarray, stride: int = CENTERLINE_STRIDE) -> np.ndarray:
+    """(N, 2) -> every ``stride``-th point, the last (the tip) always kept."""
+    if len(points_px) <= 2:
+        return points_px
+    keep = points_px[::stride]
+    return keep if len(points_px) % stride == 1 else np.vstack([keep, points_px[-1:]])
+
+
+def pose_from_info(pose: Any) -> s.Pose2 | None:
+    """A Pose2 from the env's pose dict (``Pose2D.as_dict()``: tip_px, heading, bend offset)."""
+    if pose is None:
+        return None
+    if hasattr(pose, "as_dict"):
+        pose = pose.as_dict()
+    hx, hy = pose["heading"]
+    return s.Pose2(
+        tip_px=(float(pose["tip_px"][0]), float(pose["tip_px"][1])),
+        heading_deg=math.degrees(math.atan2(hy, hx)),
+        bend_offset_px=float(pose.get("bend_offset_px", 0.0)),
+    )
+
+
+class RecordEpisodes(gym.Wrapper):
+    """Record every step, frame (every ``frame_every``-th state; 0: none) and episode."""
+
+    def __init__(self, env: gym.Env, recorder: Recorder, frame_every: int = 1):
+        super().__init__(env)
+        if frame_every < 0:
+            raise ValueError(f"frame_every must be >= 0 (0: no frames), got {frame_every}")
+        self.recorder = recorder
+        self.frame_every = frame_every
+        self.episode = -1  # index of the episode in flight (or last finished)
+        self._obs: np.ndarray | None = None
+        self._info: dict[str, Any] = {}
+        self._seed: int | None = None
+        self._step = 0
+        self._return = 0.0
+        self._interventions = 0
+        self._corrections = 0
+        self._in_episode = False
+
+    # --- Gymnasium API ---------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        obs, info = self.env.reset(seed=seed, options=options)
+        self.episode += 1
+        self._seed, self._obs, self._info = seed, obs, info
+        self._step, self._return, self._interventions, self._corrections = 0, 0.0, 0, 0
+        self._in_episode = True
+        self._record_state(obs, info)
+        return obs, info
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        policy_action = np.asarray(info.get(K.INFO_POLICY_ACTION, action), np.float64)
+        executed = np.asarray(info.get(INFO_EXECUTED_ACTION, action), np.float64)
+        is_intervention = bool(info.get(K.INFO_IS_INTERVENTION, False))
+        self._write_step(executed, policy_action, float(reward), terminated, truncated, info)
+        self._interventions += is_intervention
+        self._return += float(reward)
+        self._step += 1
+        self._obs, self._info = obs, info
+        self._record_state(obs, info)
+        if terminated or truncated:
+            self._end_episode(obs, info)
+        return obs, reward, terminated, truncated, info
+
+    # --- what is written -------------------------------------------------------------------
+    def _write_step(
+        self,
+        executed: np.ndarray,
+        policy_action: np.ndarray,
+        reward: float,
+        terminated: bool,
+        truncated: bool,
+        info: dict[str, Any],
+    ) -> None:
+        prev = self._info
+        is_intervention = bool(info.get(K.INFO_IS_INTERVENTION, False))
+        for record in info.get(INFO_RECORDS, ()):
+            if isinstance(record, s.ExpertCorrection):
+                self._corrections += 1
+                self.recorder.write_correction(record)
+            elif isinstance(record, s.FuzzyStep):
+                self.recorder.write_fuzzy_step(record)
+        self.recorder.write_step(
+            s.Step(
+                episode=self.episode,
+                step=self._step,
+                sim_time_s=float(prev.get(K.INFO_SIM_TIME_S, 0.0)),
+                observation=tuple(np.asarray(self._obs, np.float64).ravel()),
+                action=tuple(executed.ravel()),
+                policy_action=tuple(policy_action.ravel()),
+                reward=reward,
+                reward_terms={t: float(info.get(f"reward_{t}", 0.0)) for t in K.REWARD_TERMS},
+                terminated=bool(terminated),
+                truncated=bool(truncated),
+                source=str(info.get(K.INFO_SOURCE, K.SOURCE_POLICY)),
+                is_intervention=is_intervention,
+                is_success=bool(info.get(K.INFO_IS_SUCCESS, False)),
+                failure=str(info.get(K.INFO_FAILURE, "")),
+                at_bifurcation=bool(prev.get(K.INFO_AT_BIFURCATION, False)),
+                vessel=str(prev.get(K.INFO_VESSEL, "")),
+                target_distance_mm=float(prev.get(K.INFO_TARGET_DISTANCE_MM, 0.0)),
+                contact_force=float(prev.get(K.INFO_CONTACT_FORCE, 0.0)),
+            )
+        )
+
+    def _record_state(self, obs: np.ndarray, info: dict[str, Any]) -> None:
+        """The frame, tip and perception of the state ``s_t`` just observed."""
+        t = float(info.get(K.INFO_SIM_TIME_S, 0.0))
+        if self.frame_every and self._step % self.frame_every == 0:
+            self.recorder.write_frame(t, self._camera_image())
+        if K.INFO_TIP_PX in info:
+            heading = math.degrees(math.atan2(obs[_HEADING[1]], obs[_HEADING[0]]))
+            self.recorder.write_tip(t, tuple(info[K.INFO_TIP_PX]), heading)
+        perceived = pose_from_info(info.get(K.INFO_PERCEIVED_POSE))
+        if perceived is not None:
+            truth = pose_from_info(info.get(K.INFO_TRUE_POSE)) or s.Pose2()
+            seen = info.get(K.INFO_PERCEPTION, {})
+            centerline = decimate(np.asarray(seen.get("centerline_px", np.zeros((0, 2))), float))
+            if len(centerline):
+                self.recorder.write_skeleton(t, centerline)
+            self.recorder.write_perception(
+                s.Perception(
+                    episode=self.episode,
+                    step=self._step,
+                    sim_time_s=t,
+                    ok=bool(seen.get("ok", True)),
+                    failure=str(seen.get("failure", "")),
+                    centerline_px=centerline,
+                    perceived=perceived,
+                    truth=truth,
+                    skeleton_px=len(centerline),
+                    consecutive_failures=int(seen.get("consecutive_failures", 0)),
+                    total_failures=int(seen.get("failures", 0)),
+                )
+            )
+
+    def _camera_image(self) -> np.ndarray:
+        """The grayscale frame when the env has one (half the bytes of render()'s RGB)."""
+        base = self.env.unwrapped
+        if hasattr(base, "frame"):
+            return base.frame().image
+        return np.asarray(self.env.render())
+
+    def _end_episode(self, obs: np.ndarray, info: dict[str, Any]) -> None:
+        self.recorder.end_episode(
+            s.EpisodeSummary(
+                episode=self.episode,
+                length=self._step,
+                episode_return=self._return,
+                success=bool(info.get(K.INFO_IS_SUCCESS, False)),
+                sim_time_s=float(info.get(K.INFO_SIM_TIME_S, 0.0)),
+                failure=str(info.get(K.INFO_FAILURE, "")),
+                interventions=self._interventions,
+                corrections=self._corrections,
+                seed=self._seed or 0,
+                has_seed=self._seed is not None,
+                final_observation=tuple(np.asarray(obs, np.float64).ravel()),
+                target_distance_mm=float(info.get(K.INFO_TARGET_DISTANCE_MM, 0.0)),
+            )
+        )
+        self._in_episode = False

@@ -1,0 +1,327 @@
+"""The recorder: typed ``write_*`` methods over one MCAP file (or one file per N episodes).
+
+::
+
+    with Recorder("recordings/run/run.mcap", config=cfg, seed=0, phantom="renal.json") as rec:
+        rec.write_step(Step(...)); rec.write_frame(episode, step, sim_time_s, image)
+        rec.end_episode(EpisodeSummary(...))   # writes the summary, closes the chunk, flushes
+
+Safety. ``end_episode`` closes the open chunk and flushes the file, so a crash loses at most
+the episode in flight (``cathlog recover FILE`` rewrites the complete ones). A new file is
+created exclusively at its final path; an existing one is only replaced with
+``overwrite=True``, and then through a temporary file beside it that replaces it when the
+recording is closed, so an existing recording is never left half-written.
+
+Splitting. With ``episodes_per_file=N``, ``path`` is a folder and every N episodes go to the
+next of ``run-00000.mcap``, ``run-00001.mcap``, ...; each file carries the same metadata and
+attachments, so each reads on its own. Episode numbers and the run clock continue across
+files.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+from collections.abc import Mapping
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cathlog.errors import RecordingError
+from cathlog.record import schema as s
+from cathlog.record.sink import COMPRESSION, BackgroundWriter, Immediate, McapFile
+
+SPLIT_PATTERN = "run-{index:05d}.mcap"
+DEFAULT_CHUNK_SIZE = 1 << 20  # bytes; a chunk closes sooner at every episode's end
+
+
+def _package_version(name: str) -> str:
+    try:
+        return version(name)
+    except PackageNotFoundError:
+        return ""
+
+
+def git_commit() -> str:
+    """The commit of the cathlog checkout, "" outside git (or when git is missing)."""
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"],
+            cwd=Path(__file__).resolve().parent,
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=False,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return ""
+    return out.stdout.strip() if out.returncode == 0 else ""
+
+
+def _names_metadata(names: Mapping[str, tuple[str, ...]] | None) -> dict[str, str]:
+    merged = {**s.DEFAULT_NAMES, **(names or {})}
+    return {key: json.dumps(list(values)) for key, values in merged.items()}
+
+
+class Recorder:
+    """Records one run to MCAP. All times are simulation times; see :mod:`cathlog.record.schema`.
+
+    Args:
+        path: the ``.mcap`` file, or with ``episodes_per_file`` the folder of ``run-NNNNN.mcap``.
+        config: the run's full config (JSON-serialisable), stored as JSON metadata.
+        seed: the run's seed, stored as metadata.
+        phantom: the phantom file; attached, and its ``name`` and ``format`` stored.
+        names: names of repeated elements (``observation``, ``action``, ``reward_terms``,
+            ``fuzzy_sets``) when they differ from ``cathlog.constants``.
+        overwrite: replace an existing recording (``--overwrite``).
+        episodes_per_file: start a new file every this many episodes (None: one file).
+        chunk_size: bytes after which a chunk closes before the episode ends.
+        compression: "zstd" (default), "lz4" or "none" for the MCAP chunks. Sensor noise
+            makes frames nearly incompressible: zstd saves ~33% of a 960x720 frame for
+            ~3 ms of CPU, more than an env step, so record frames with "none".
+        background: write on a thread of its own (the default), so that a step pays only
+            for handing its messages over; errors surface at the next call.
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        *,
+        config: Mapping[str, Any] | None = None,
+        seed: int | None = None,
+        phantom: str | os.PathLike[str] | None = None,
+        names: Mapping[str, tuple[str, ...]] | None = None,
+        overwrite: bool = False,
+        episodes_per_file: int | None = None,
+        chunk_size: int = DEFAULT_CHUNK_SIZE,
+        compression: str = "zstd",
+        background: bool = True,
+    ):
+        if compression not in COMPRESSION:
+            raise RecordingError(
+                f"compression {compression!r} is not one of {tuple(COMPRESSION)} (--compression)"
+            )
+        if episodes_per_file is not None and episodes_per_file < 1:
+            raise RecordingError(
+                f"episodes_per_file={episodes_per_file} must be at least 1 (or None for one file)"
+            )
+        self._root = Path(path)
+        self._overwrite = overwrite
+        self._episodes_per_file = episodes_per_file
+        self._chunk_size = chunk_size
+        self._compression = compression
+        self._phantom = self._read_phantom(phantom)
+        self._metadata = self._build_metadata(config, seed, names)
+        self._clock_ns = 0  # run clock at the current episode's reset
+        self._last_ns = 0
+        self._episodes_in_file = 0
+        self._file_index = 0
+        self._file: McapFile | None = None
+        self._closed = False
+        self._worker = BackgroundWriter() if background else Immediate()
+        self.paths: list[Path] = []  # every file written (or being written), in order
+        if episodes_per_file is not None:
+            self._refuse_existing_split()
+        self._open_file()
+
+    # --- setup -----------------------------------------------------------------------------
+    def _read_phantom(self, phantom: str | os.PathLike[str] | None) -> tuple[str, bytes, dict]:
+        if phantom is None:
+            return ("", b"", {})
+        path = Path(phantom)
+        try:
+            data = path.read_bytes()
+        except OSError as err:
+            raise RecordingError(
+                f"cannot read phantom file {path} to attach it: {err.strerror or err}"
+            ) from err
+        try:
+            doc = json.loads(data)
+        except ValueError:
+            doc = {}
+        return (path.name, data, doc if isinstance(doc, dict) else {})
+
+    def _build_metadata(
+        self, config: Mapping[str, Any] | None, seed: int | None, names: Any
+    ) -> dict[str, dict[str, str]]:
+        phantom_file, _, doc = self._phantom
+        try:
+            config_json = json.dumps(config or {}, sort_keys=True, default=str)
+        except (TypeError, ValueError) as err:
+            raise RecordingError(f"config cannot be stored as JSON: {err}") from err
+        return {
+            s.META_RECORDING: {
+                s.KEY_SCHEMA_VERSION: s.SCHEMA_VERSION,
+                s.KEY_SEED: "" if seed is None else str(int(seed)),
+                s.KEY_PHANTOM_NAME: str(doc.get("name", "")),
+                s.KEY_PHANTOM_FORMAT: str(doc.get("format", "")),
+                s.KEY_PHANTOM_FILE: phantom_file,
+                s.KEY_GIT_COMMIT: git_commit(),
+                s.KEY_EPISODES_PER_FILE: str(self._episodes_per_file or ""),
+            },
+            s.META_VERSIONS: {d: _package_version(d) for d in s.VERSIONED_DISTRIBUTIONS},
+            s.META_CONFIG: {s.KEY_CONFIG_JSON: config_json},
+            s.META_NAMES: _names_metadata(names),
+        }
+
+    def _refuse_existing_split(self) -> None:
+        existing = sorted(self._root.glob("run-*.mcap")) if self._root.is_dir() else []
+        if existing and not self._overwrite:
+            raise RecordingError(
+                f"folder {self._root} already holds recordings ({existing[0].name}, ...); pass "
+                "--overwrite (overwrite=True) to replace them, or choose another --out"
+            )
+
+    def _file_path(self) -> Path:
+        if self._episodes_per_file is None:
+            return self._root
+        return self._root / SPLIT_PATTERN.format(index=self._file_index)
+
+    def _open_file(self) -> None:
+        f = McapFile(
+            self._file_path(),
+            overwrite=self._overwrite,
+            chunk_size=self._chunk_size,
+            compression=self._compression,
+            library=f"cathlog {_package_version('cathlog')}",
+        )
+        self._file = f
+        self.paths.append(f.path)
+        recording = {**self._metadata[s.META_RECORDING], s.KEY_FILE_INDEX: str(self._file_index)}
+        self._worker.submit(f.metadata, s.META_RECORDING, recording)
+        for name, data in self._metadata.items():
+            if name != s.META_RECORDING:
+                self._worker.submit(f.metadata, name, data)
+        phantom_file, data, _ = self._phantom
+        if phantom_file:
+            self._worker.submit(f.attachment, phantom_file, s.MEDIA_JSON, data, self._clock_ns)
+
+    @property
+    def path(self) -> Path:
+        """The file written now (the last one when split)."""
+        return self.paths[-1]
+
+    # --- writing ---------------------------------------------------------------------------
+    def _current(self) -> McapFile:
+        if self._closed:
+            raise RecordingError(f"recording {self.path} is closed; open a new Recorder")
+        if self._file is None:
+            self._open_file()
+        assert self._file is not None
+        return self._file
+
+    def log_time_ns(self, sim_time_s: float) -> int:
+        """The run-clock time (ns) of an episode time (s since its reset)."""
+        return self._clock_ns + round(float(sim_time_s) * 1e9)
+
+    def _write(self, topic: str, message: Any, sim_time_s: float) -> None:
+        t = self.log_time_ns(sim_time_s)
+        self._worker.submit(self._current().write, topic, message, t)
+        self._last_ns = max(self._last_ns, t)
+
+    def write_step(self, step: s.Step) -> None:
+        self._write(s.TOPIC_STEP, step.to_proto(), step.sim_time_s)
+
+    def write_perception(self, perception: s.Perception) -> None:
+        self._write(s.TOPIC_PERCEPTION, perception.to_proto(), perception.sim_time_s)
+
+    def write_correction(self, correction: s.ExpertCorrection) -> None:
+        self._write(s.TOPIC_CORRECTION, correction.to_proto(), correction.sim_time_s)
+
+    def write_fuzzy_step(self, fuzzy: s.FuzzyStep) -> None:
+        self._write(s.TOPIC_FUZZY, fuzzy.to_proto(), fuzzy.sim_time_s)
+
+    def write_frame(self, sim_time_s: float, image: np.ndarray) -> None:
+        """The camera frame (uint8, (H, W) or (H, W, 3)) of the step at ``sim_time_s``."""
+        self._write(s.TOPIC_IMAGE, s.image_message(image, self.log_time_ns(sim_time_s)), sim_time_s)
+
+    def write_tip(self, sim_time_s: float, tip_px: tuple[float, float], heading_deg: float) -> None:
+        """The tip pose (px, deg with y up) of the step at ``sim_time_s``."""
+        msg = s.tip_message(tip_px, heading_deg, self.log_time_ns(sim_time_s))
+        self._write(s.TOPIC_TIP, msg, sim_time_s)
+
+    def write_skeleton(self, sim_time_s: float, points_px: np.ndarray) -> None:
+        """The catheter skeleton ((N, 2) px) of the step at ``sim_time_s``."""
+        msg = s.skeleton_message(points_px, self.log_time_ns(sim_time_s))
+        self._write(s.TOPIC_SKELETON, msg, sim_time_s)
+
+    def write_log(self, sim_time_s: float, text: str, level: str = "info") -> None:
+        self._write(
+            s.TOPIC_LOG, s.log_message(text, level, self.log_time_ns(sim_time_s)), sim_time_s
+        )
+
+    def add_attachment(self, name: str, data: bytes, media_type: str) -> None:
+        """Attach a file to the current MCAP file (at the current run-clock time)."""
+        f = self._current()
+        self._worker.submit(f.attachment, name, media_type, bytes(data), self._last_ns)
+
+    def attach_image(self, name: str, image: np.ndarray) -> None:
+        """Attach an image (e.g. an expert pose image) as PNG, named ``expert/<name>.png``."""
+        import cv2  # only here: the recorder itself never encodes PNG per frame
+
+        ok, png = cv2.imencode(".png", np.ascontiguousarray(image))
+        if not ok:
+            raise RecordingError(f"image {name!r} of shape {np.shape(image)} cannot be PNG-encoded")
+        self.add_attachment(f"{s.ATTACH_EXPERT_PREFIX}{name}.png", png.tobytes(), s.MEDIA_PNG)
+
+    def end_episode(self, summary: s.EpisodeSummary) -> None:
+        """Write the summary, close the chunk and flush, then start the next episode's clock.
+
+        Returns once the episode is in the file (the background thread has caught up)."""
+        self._write(s.TOPIC_SUMMARY, summary.to_proto(), summary.sim_time_s)
+        f = self._current()
+        self._worker.submit(f.flush)
+        self._worker.wait()
+        # the next episode's reset comes 1 ns after anything written so far
+        self._clock_ns = self._last_ns + 1
+        self._episodes_in_file += 1
+        if (
+            self._episodes_per_file is not None
+            and self._episodes_in_file >= self._episodes_per_file
+        ):
+            self._worker.submit(f.finish)
+            self._file = None
+            self._file_index += 1
+            self._episodes_in_file = 0
+
+    def close(self) -> None:
+        """Write the summary and footer; safe to call twice. With ``overwrite``, the
+        recording replaces the old one now; stale ``run-NNNNN.mcap`` beyond the last are removed."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            if self._file is not None:
+                self._worker.submit(self._file.finish)
+                self._file = None
+            self._worker.wait()
+        finally:
+            self._worker.stop()
+        if self._episodes_per_file is not None and self._overwrite:
+            written = set(self.paths)
+            for stale in self._root.glob("run-*.mcap"):
+                if stale not in written:
+                    stale.unlink()
+
+    def abort(self) -> None:
+        """Stop without a summary, as a crash would (what was flushed stays recoverable)."""
+        self._closed = True
+        self._worker.stop()
+        if self._file is not None:
+            self._file.abort()
+            self._file = None
+
+    def __enter__(self) -> Recorder:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, *exc: object) -> None:
+        if exc_type is None:
+            self.close()
+            return
+        try:  # finish what can be finished, but let the original error through
+            self.close()
+        except RecordingError:
+            pass

@@ -1,0 +1,129 @@
+"""RecordEpisodes over the real env; a SIGKILLed recording process recovers its episodes."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+from cathlog import constants as K
+from cathlog.record import reader
+from cathlog.record.recover import recover
+from cathlog.record.wrapper import RecordEpisodes
+from cathlog.record.writer import Recorder
+
+BifurcationNavEnv = pytest.importorskip("cathlog.sim.env").BifurcationNavEnv
+
+
+def _run(env, episodes: int, seed: int = 0) -> list[dict]:
+    rng = np.random.default_rng(seed)
+    infos = []
+    for i in range(episodes):
+        env.reset(seed=seed + i)
+        done = False
+        while not done:
+            _, _, terminated, truncated, info = env.step(rng.uniform(-1, 1, 2))
+            infos.append(info)
+            done = terminated or truncated
+    return infos
+
+
+def test_every_step_frame_and_episode_is_recorded(tmp_path):
+    path = tmp_path / "run.mcap"
+    with Recorder(path, seed=0) as rec:
+        env = RecordEpisodes(BifurcationNavEnv(), rec, frame_every=2)
+        infos = _run(env, episodes=2)
+    steps = reader.read_steps(path)
+    episodes = reader.read_episodes(path)
+    assert len(steps) == len(infos) and episodes.length.sum() == len(infos)
+    assert steps.reward.tolist() == pytest.approx(
+        [sum(i[f"reward_{t}"] for t in K.REWARD_TERMS) for i in infos]
+    )
+    assert steps.reward_failure.tolist() == [i["reward_failure"] for i in infos]
+    assert episodes.has_seed.all() and episodes.seed.tolist() == [0, 1]
+    assert (steps.source == K.SOURCE_POLICY).all() and not steps.is_intervention.any()
+    # observation s_t: the first of an episode is the reset observation (no previous action)
+    first = steps[steps.step == 0]
+    assert (first["observation.prev_translation"] == 0).all()
+    frames = list(reader.iter_frames(path, episode=1))
+    length = int(episodes.length[1])
+    assert [f.step for f in frames] == list(range(0, length + 1, 2))
+    assert frames[0].image.shape == (720, 960) and frames[0].image.dtype == np.uint8
+
+
+def test_recording_does_not_change_the_episodes(tmp_path):
+    bare = _run(BifurcationNavEnv(), episodes=2)
+    with Recorder(tmp_path / "run.mcap") as rec:
+        recorded = _run(RecordEpisodes(BifurcationNavEnv(), rec), episodes=2)
+    assert [i[K.INFO_SIM_TIME_S] for i in bare] == [i[K.INFO_SIM_TIME_S] for i in recorded]
+    assert [i[K.INFO_TIP_PX].tolist() for i in bare] == [
+        i[K.INFO_TIP_PX].tolist() for i in recorded
+    ]
+
+
+def test_record_verb_writes_run_and_config_and_refuses_to_overwrite(tmp_path, capsys):
+    from cathlog.errors import RecordingError
+    from cathlog.record import cli
+
+    parser = argparse.ArgumentParser()
+    cli.add_arguments(parser)
+    argv = ["--episodes", "2", "--out", str(tmp_path), "--frame-every", "0", "--seed", "3"]
+    assert cli.main(parser.parse_args(argv)) == 0
+    line = capsys.readouterr().out.strip().splitlines()[-1]
+    assert line.startswith("recorded 2 episodes, success rate") and "run.mcap" in line
+    info = reader.read_info(tmp_path / "run.mcap")
+    assert info.config["record"]["seed"] == 3 and info.metadata["cathlog"]["phantom_name"]
+    assert (tmp_path / "record-config.json").exists()
+    with pytest.raises(RecordingError, match=r"--overwrite"):
+        cli.main(parser.parse_args(argv))
+
+
+CHILD = textwrap.dedent(
+    """
+    import sys, numpy as np
+    from cathlog.record.wrapper import RecordEpisodes
+    from cathlog.record.writer import Recorder
+    from cathlog.sim.env import BifurcationNavEnv
+    rec = Recorder(sys.argv[1], seed=0, compression="none")
+    env = RecordEpisodes(BifurcationNavEnv(), rec)
+    rng = np.random.default_rng(0)
+    for i in range(100000):
+        env.reset(seed=i)
+        done = False
+        while not done:
+            *_, terminated, truncated, info = env.step(rng.uniform(-1, 1, 2))
+            done = terminated or truncated
+        print("episode", i, flush=True)
+    """
+)
+
+
+@pytest.mark.slow
+def test_sigkilled_recording_recovers_its_complete_episodes(tmp_path):
+    path = tmp_path / "run.mcap"
+    child = subprocess.Popen(
+        [sys.executable, "-c", CHILD, str(path)],
+        stdout=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "PYTHONPATH": os.getcwd()},
+    )
+    try:
+        for _ in range(3):
+            assert child.stdout.readline().startswith("episode"), "the child died early"
+    finally:
+        child.send_signal(signal.SIGKILL)
+        child.wait(timeout=30)
+    with pytest.raises(reader.RecordingError, match="cathlog recover"):
+        reader.read_episodes(path)
+    report = recover(path)
+    assert report.episodes_kept >= 3
+    episodes = reader.read_episodes(report.destination)
+    assert episodes.episode.tolist() == list(range(report.episodes_kept))
+    steps = reader.read_steps(report.destination)
+    assert len(steps) == episodes.length.sum()
