@@ -25,6 +25,7 @@ VERBS: dict[str, tuple[str, str]] = {
     ),
     "demo": ("cathlog.demo", "the default job: episodes in the default phantom, frames as PNG"),
     "bench": ("cathlog.bench", "measure speeds and print side-by-side ratios"),
+    "vision": ("cathlog.vision.cli", "train the U-Net on simulator frames; measure perception"),
     "record": ("cathlog.record.cli", "record episodes of a scripted policy to MCAP"),
     "recover": ("cathlog.record.recover_cli", "rewrite the complete episodes of a cut-off MCAP"),
 }
