@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -29,13 +30,53 @@ class EpisodeResult:
     target_distance_mm: float
 
 
+class CheckpointPolicy:
+    """A trained stable-baselines3 policy (a ``.zip`` saved by ``model.save``), acting
+    deterministically. The algorithm is read from the file, so SAC and TD3 both load."""
+
+    ALGORITHMS = ("SAC", "TD3")
+
+    def __init__(self, path: str):
+        import stable_baselines3 as sb3
+
+        if not Path(path).is_file():
+            raise ConfigError(
+                f"--policy {path!r}: no such checkpoint; give heuristic, random or the path "
+                "of a .zip saved by stable-baselines3"
+            )
+        errors = []
+        for name in self.ALGORITHMS:
+            try:
+                self.model = getattr(sb3, name).load(path, device="cpu")
+                self.algorithm = name
+                break
+            except (KeyError, ValueError, TypeError, AssertionError) as err:
+                errors.append(f"{name}: {err}")
+        else:
+            raise ConfigError(
+                f"--policy {path!r} is not a {' or '.join(self.ALGORITHMS)} checkpoint "
+                f"({'; '.join(errors)[:300]})"
+            )
+
+    def reset(self) -> None:
+        pass
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        action, _ = self.model.predict(obs, deterministic=True)
+        return np.asarray(action, np.float32)
+
+
 def make_policy(name: str, env, seed: int | None = None) -> Policy:
-    """A scripted policy by name (``heuristic`` or ``random``)."""
+    """A policy by name (``heuristic``, ``random``) or the path of an SB3 ``.zip``."""
     if name == "heuristic":
         return HeuristicPolicy(env)
     if name == "random":
         return RandomPolicy(seed)
-    raise ConfigError(f"--policy must be one of {', '.join(POLICIES)}, got {name!r}")
+    if name.endswith(".zip"):
+        return CheckpointPolicy(name)
+    raise ConfigError(
+        f"--policy must be one of {', '.join(POLICIES)} or a stable-baselines3 .zip, got {name!r}"
+    )
 
 
 def run_episode(

@@ -17,9 +17,9 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from cathlog import constants as K
+from cathlog.control.rollout import POLICIES
 from cathlog.errors import ConfigError
 
-POLICIES = ("heuristic", "random")
 RUN_FILE = "run.mcap"
 CONFIG_FILE = "record-config.json"
 
@@ -37,8 +37,11 @@ class RecordConfig:
     compression: str = "auto"  # auto (none with frames, zstd without) | none | zstd | lz4
 
     def __post_init__(self) -> None:
-        if self.policy not in POLICIES:
-            raise ConfigError(f"--policy must be one of {', '.join(POLICIES)}, got {self.policy!r}")
+        if self.policy not in POLICIES and not self.policy.endswith(".zip"):
+            raise ConfigError(
+                f"--policy must be one of {', '.join(POLICIES)} or the path of a "
+                f"stable-baselines3 .zip checkpoint, got {self.policy!r}"
+            )
         if self.episodes < 1:
             raise ConfigError(f"--episodes must be >= 1, got {self.episodes}")
         if self.frame_every < 0:
@@ -53,7 +56,8 @@ class RecordConfig:
     @property
     def out_dir(self) -> Path:
         name = Path(self.phantom).stem
-        return Path(self.out or f"recordings/record-{self.policy}-{name}-seed{self.seed}")
+        policy = Path(self.policy).stem
+        return Path(self.out or f"recordings/record-{policy}-{name}-seed{self.seed}")
 
     @property
     def chunk_compression(self) -> str:
@@ -66,7 +70,11 @@ class RecordConfig:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     d = RecordConfig()
-    parser.add_argument("--policy", default=d.policy, choices=POLICIES, help="scripted policy")
+    parser.add_argument(
+        "--policy",
+        default=d.policy,
+        help=f"{' | '.join(POLICIES)} | PATH.zip (a stable-baselines3 checkpoint)",
+    )
     parser.add_argument("--episodes", type=int, default=d.episodes, help="episodes to record")
     parser.add_argument("--phantom", default=d.phantom, help="built-in name or JSON path")
     parser.add_argument("--seed", type=int, default=d.seed, help="episode i uses seed+i")

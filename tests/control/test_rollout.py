@@ -1,0 +1,58 @@
+import numpy as np
+import pytest
+
+from cathlog.control.rollout import CheckpointPolicy, make_policy, run_episodes, summarize
+from cathlog.errors import ConfigError
+from cathlog.sim.camera import CameraConfig
+from cathlog.sim.env import BifurcationNavEnv
+
+
+def _env(**kw):
+    return BifurcationNavEnv(
+        camera=CameraConfig(width_px=96, height_px=72), obs_mode="privileged", **kw
+    )
+
+
+@pytest.mark.parametrize("phantom", ["renal", "arch", "tortuous"])
+def test_heuristic_reaches_the_target_random_does_not(phantom):
+    env = _env(phantom=phantom)
+    heuristic = list(run_episodes(env, make_policy("heuristic", env), 10, seed=100))
+    random = list(run_episodes(env, make_policy("random", env, 0), 10, seed=100))
+    assert summarize(heuristic)["success_rate"] >= 0.8
+    assert summarize(random)["success_rate"] <= 0.2
+    assert 6 <= summarize(heuristic)["mean_steps_success"] <= 12  # the paper: 7.6 to 9.2
+
+
+def test_episode_i_replays_from_its_seed():
+    env = _env()
+    policy = make_policy("random", env, 5)
+    a = list(run_episodes(env, policy, 3, seed=40))
+    b = list(run_episodes(env, make_policy("random", env, 5), 3, seed=40))
+    assert a == b
+
+
+def test_a_trained_sb3_checkpoint_acts_as_a_policy(tmp_path):
+    from stable_baselines3 import SAC
+
+    env = _env()
+    model = SAC("MlpPolicy", env, policy_kwargs={"net_arch": [8]}, learning_starts=16, seed=0)
+    model.learn(32)
+    path = tmp_path / "sac.zip"
+    model.save(path)
+    policy = make_policy(str(path), env)
+    assert isinstance(policy, CheckpointPolicy) and policy.algorithm == "SAC"
+    obs, _ = env.reset(seed=0)
+    action = policy.act(obs)
+    assert action.shape == (2,) and np.all(np.abs(action) <= 1)
+
+
+def test_unknown_policy_and_missing_checkpoint_are_clear(tmp_path):
+    env = _env()
+    with pytest.raises(ConfigError, match="--policy must be one of heuristic, random"):
+        make_policy("greedy", env)
+    with pytest.raises(ConfigError, match="no such checkpoint"):
+        make_policy(str(tmp_path / "none.zip"), env)
+    bogus = tmp_path / "bogus.zip"
+    bogus.write_bytes(b"not a zip")
+    with pytest.raises(ConfigError, match="not a SAC or TD3 checkpoint"):
+        make_policy(str(bogus), env)
