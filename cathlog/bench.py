@@ -67,22 +67,30 @@ def steps_per_second(env, actions: np.ndarray, per_step: Callable[[], object] | 
 
 
 def bench_sim(config: BenchConfig) -> list[str]:
-    """Physics-only vs rendered env steps/s at the default resolution, on one core."""
+    """Env steps/s at the default resolution on one core: physics only (ground-truth
+    observation), with rendering, and with perception in the loop (the default image mode)."""
     from cathlog.sim.env import BifurcationNavEnv
 
-    env = BifurcationNavEnv(phantom=config.phantom)
+    env = BifurcationNavEnv(phantom=config.phantom, obs_mode="privileged")
+    seeing = BifurcationNavEnv(phantom=config.phantom)  # obs_mode="image"
     actions = np.random.default_rng(0).uniform(-1, 1, (config.steps, 2)).astype(np.float32)
-    physics, rendered = [], []
+    few = actions[: max(10, config.steps // 10)]  # perception is ~50x slower per step
+    physics, rendered, perceived = [], [], []
     for _ in range(config.rounds):
         physics.append(steps_per_second(env, actions, None))
         rendered.append(steps_per_second(env, actions, env.frame))
-    p, r = statistics.median(physics), statistics.median(rendered)
+        perceived.append(steps_per_second(seeing, few, None))
+    p, r, v = statistics.median(physics), statistics.median(rendered), statistics.median(perceived)
     spec = env.camera.spec
+    render_us, vision_us = 1e6 / r - 1e6 / p, 1e6 / v - 1e6 / r
     return [
         f"cathlog bench sim: phantom {env.phantom.name}, {config.steps} random-action steps x "
         f"{config.rounds} interleaved rounds, one process on one core ({os.cpu_count()} present)",
         f"  physics only          {p:10.0f} steps/s  ({1e6 / p:7.1f} us/step)",
         f"  with rendering {spec.width_px}x{spec.height_px} {r:8.0f} steps/s  "
         f"({1e6 / r:7.1f} us/step)",
+        f"  with perception (image) {v:11.0f} steps/s  ({1e6 / v:7.1f} us/step)",
         f"  ratio physics/rendered {p / r:9.1f} x   (render share of a step: {1 - r / p:.0%})",
+        f"  perception per frame   {vision_us / 1e3:9.2f} ms = {vision_us / render_us:.1f} x the "
+        f"render ({render_us / 1e3:.2f} ms)",
     ]
