@@ -1,0 +1,429 @@
+"""The expert-corrected pose loop of Algorithm 1 (lines 7-13): perceive, compare, fuzzy, move.
+
+Given a target pose ``(D_target, P_target)`` (an expert's, in image px), the loop repeats
+
+1. perceive: ``env.frame()`` -> pose source -> ``(D_current, P_current, heading, shaft)``;
+2. errors: ``e_trans`` (cm) and ``e_rot`` (deg), see below; stop when both are within
+   ``eps_trans_cm`` and ``eps_rot_deg`` (success), or after ``max_iterations`` (failure);
+3. fuzzy control: ``FuzzyController(e_trans, e_rot)`` -> translation (mm), rotation (deg);
+4. act: ``env.move(translation, sign x rotation)``: a robot motion inside the current env step.
+
+It never calls ``env.step``: the caller opens and closes the step (``begin_step`` /
+``end_step``), so a whole correction is one transition (see :mod:`cathlog.control.eil`).
+
+**Translation error.** Signed: its magnitude is the paper's ``||P_target - P_current||_2`` (px,
+then cm by the camera's scale: 215 px = 2.5 cm at the paper's 0.1163 mm/px), its sign + when
+the target lies ahead of the tip along the catheter's axis (the fitted shaft direction, which is
+the direction a push moves the tip; the tip heading when no shaft is known), - when behind.
+``trans_error="axial"`` uses the signed projection on that axis alone instead.
+
+**Rotation error.** ``e_rot = D_target - D_current`` in px (paper) mapped to degrees. The bend
+projects as ``D = D_max cos θ``; two mappings are offered:
+
+* ``"linear"`` (default): the paper's ``e = (E_max - E) x deg_per_px`` with ``E_max = D_max``
+  and ``deg_per_px = 90 / D_max``, applied to both offsets: ``e_rot = (D_t - D_c) 90 / D_max``.
+  Well conditioned everywhere: one px of perception noise is always ``90 / D_max`` deg
+  (2.9 deg at 960x720).
+* ``"arccos"``: ``G(D) = arccos(D / D_max)``, ``e_rot = G(D_c) - G(D_t)``, the true angle
+  between the bend orientations (up to the mirror below). Exact, but ill conditioned near an
+  in-plane bend (``|D| -> D_max``), where one px of noise is worth ~15 deg.
+
+Both are positive when D must grow, which is what the fuzzy controller's positive rotation
+command means ("rotate so that D grows").
+
+**The sign of the base rotation.** One view cannot tell θ from -θ (the bend tilted towards or
+away from the camera gives the same D), so whether a positive base rotation makes D grow
+(``dD/dθ = -D_max sin θ``) is unknown. The loop keeps a hypothesis ``sign`` (start:
+``initial_rotation_sign``) and probes it with every rotation it commands: when D moved
+*against* the commanded direction by more than ``probe_tol_px``, the hypothesis was wrong and
+``sign`` flips for the rest of the loop. A rotation swallowed by the backlash dead band moves D
+by nothing and proves nothing, so it flips nothing; an overshoot moves D the commanded way and
+keeps the sign. The loop can therefore reach the target's mirror image (-θ), which looks the
+same: experts should designate poses whose mirror also works (the oracle does).
+
+**Rules.** The loop's controller is the paper's (sets, min/max, centroid) with a decoupled rule
+table, ``CORRECTION_RULES``: translation follows e_trans alone and rotation e_rot alone. The
+fuzzy module's default table holds the push while the bend is mis-oriented, which protects a
+target beyond a junction; but experts here designate the pose *before* the branch point, so a
+push cannot commit the tip to a branch, and how far the bend shows in the image (its D range)
+depends on the depth (wall contact and the vessel's curvature squash it), so rotating at the
+wrong depth chases a D that exists only at the target depth. Measured on the built-in phantoms
+with vision poses, the default table stalled in 9-18 % of corrections, the decoupled one in
+none (``rules="default"`` restores it).
+
+Rotation backlash (a dead band between base and tip) and lag are real obstacles: the loop only
+sees the tip. ``backlash_comp_deg`` adds that much base rotation whenever the direction of
+rotation reverses (0: none; a robot's calibrated dead band otherwise).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Generator
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+from cathlog.control.fuzzy import (
+    DEFAULT_RULES,
+    SET_NAMES,
+    FuzzyConfig,
+    FuzzyController,
+    FuzzyResult,
+)
+from cathlog.control.pose_source import PoseReading, PoseSource, VisionPoseSource
+from cathlog.errors import ConfigError
+
+# CorrectionSummary.reason values
+REASON_CONVERGED = "converged"
+REASON_MAX_ITERATIONS = "max_iterations"
+REASON_PERCEPTION = "perception_lost"
+
+# (trans set, rot set, out trans set, out rot set): each output follows its own error
+CORRECTION_RULES: tuple[tuple[str, str, str, str], ...] = tuple(
+    (t, r, t, r) for t in SET_NAMES for r in SET_NAMES
+)
+
+
+@dataclass(frozen=True)
+class CorrectionConfig:
+    """Thresholds and knobs of the correction loop (the paper gives no thresholds: ours)."""
+
+    # stop when |e_rot| <= this, deg (with the linear mapping about 1.7 px of D at 960x720)
+    eps_rot_deg: float = 5.0
+    # and |e_trans| <= this, cm (1 mm: 8.6 px at 960x720)
+    eps_trans_cm: float = 0.1
+    # fuzzy iterations before the loop gives up and reports failure
+    max_iterations: int = 40
+    # D -> angle mapping of e_rot: "linear" (paper's E -> e) or "arccos" (G(D))
+    rot_mapping: Literal["linear", "arccos"] = "linear"
+    # e_trans: "euclidean" (paper's distance, signed by the axis) or "axial" (projection)
+    trans_error: Literal["euclidean", "axial"] = "euclidean"
+    # image scale for e_trans, px per cm; None: the camera's (10 mm / mm_per_px)
+    px_per_cm: float | None = None
+    # the catheter's largest bend offset D_max, px; None: from the env's catheter and camera
+    d_max_px: float | None = None
+    # perception + inference time per iteration, s (one frame of the paper's 10 fps camera)
+    iteration_overhead_s: float = 0.1
+    # fuzzy rule table: "decoupled" (CORRECTION_RULES) or "default" (fuzzy.DEFAULT_RULES)
+    rules: Literal["decoupled", "default"] = "decoupled"
+    # first hypothesis of the base rotation that makes D grow: +1 or -1
+    initial_rotation_sign: int = 1
+    # D must move against the commanded direction by more than this to flip the sign, px
+    # (vision's frame-to-frame noise on D is ~1.5 px std at 960x720)
+    probe_tol_px: float = 3.0
+    # extra base rotation when the rotation direction reverses (dead band), deg; 0: none
+    backlash_comp_deg: float = 0.0
+    # fresh frames rendered after a failed perception, per iteration
+    reacquire: int = 2
+    # iterations in a row without a valid pose before the loop gives up
+    max_perception_failures: int = 3
+
+    def __post_init__(self) -> None:
+        for name in ("eps_rot_deg", "eps_trans_cm", "iteration_overhead_s", "probe_tol_px"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ConfigError(f"correction.{name} must be a finite number >= 0, got {value}")
+        if self.max_iterations < 1:
+            raise ConfigError(f"correction.max_iterations must be >= 1, got {self.max_iterations}")
+        if self.rot_mapping not in ("linear", "arccos"):
+            raise ConfigError(
+                f"correction.rot_mapping must be 'linear' or 'arccos', got {self.rot_mapping!r}"
+            )
+        if self.rules not in ("decoupled", "default"):
+            raise ConfigError(
+                f"correction.rules must be 'decoupled' or 'default', got {self.rules!r}"
+            )
+        if self.trans_error not in ("euclidean", "axial"):
+            raise ConfigError(
+                f"correction.trans_error must be 'euclidean' or 'axial', got {self.trans_error!r}"
+            )
+        if self.initial_rotation_sign not in (1, -1):
+            raise ConfigError(
+                f"correction.initial_rotation_sign must be +1 or -1, got "
+                f"{self.initial_rotation_sign}"
+            )
+        for name in ("px_per_cm", "d_max_px"):
+            value = getattr(self, name)
+            if value is not None and not value > 0:
+                raise ConfigError(f"correction.{name} must be > 0 or None, got {value}")
+        if self.backlash_comp_deg < 0 or self.reacquire < 0 or self.max_perception_failures < 1:
+            raise ConfigError(
+                "correction.backlash_comp_deg and reacquire must be >= 0 and "
+                "max_perception_failures >= 1"
+            )
+
+
+def rotation_error_deg(
+    d_target_px: float, d_current_px: float, d_max_px: float, mapping: str = "linear"
+) -> float:
+    """e_rot, deg: > 0 when D must grow. ``mapping`` "linear" or "arccos" (module docstring)."""
+    if mapping == "linear":
+        return (d_target_px - d_current_px) * 90.0 / d_max_px
+
+    def g(d: float) -> float:
+        return math.degrees(math.acos(min(1.0, max(-1.0, d / d_max_px))))
+
+    return g(d_current_px) - g(d_target_px)
+
+
+def translation_error_px(
+    p_target_px: np.ndarray, reading: PoseReading, mode: str = "euclidean"
+) -> float:
+    """e_trans, px: + when ``p_target_px`` (col, row) lies ahead of the tip along its axis."""
+    delta = np.asarray(p_target_px, float) - reading.tip_px
+    delta_xy = np.array([delta[0], -delta[1]])  # rows grow downwards; the axis is y-up
+    axis = reading.shaft_dir if np.all(np.isfinite(reading.shaft_dir)) else reading.heading
+    along = float(delta_xy @ axis)
+    if mode == "axial":
+        return along
+    return math.copysign(math.hypot(*delta_xy), along)
+
+
+@dataclass(frozen=True, eq=False)
+class CorrectionStep:
+    """One fuzzy iteration: the errors it saw, what it commanded, the pose that resulted."""
+
+    iteration: int  # 0-based
+    e_trans_px: float  # signed translation error fed to the controller, px
+    e_trans_cm: float  # the same, cm
+    e_rot_deg: float  # rotation error fed to the controller, deg
+    d_current_px: float  # perceived D before the move, px
+    tip_px: np.ndarray  # perceived tip before the move, (2,) px
+    fuzzy: FuzzyResult  # every intermediate value of the inference
+    translation_mm: float  # commanded translation, mm (the fuzzy output)
+    rotation_deg: float  # commanded base rotation, deg (sign x fuzzy output + compensation)
+    rotation_sign: int  # the sign hypothesis used for this move
+    flipped: bool  # the probe after this move flipped the hypothesis
+    pose_after: PoseReading  # perceived after the move (ok False: perception failed)
+    true_tip_px: np.ndarray  # ground truth after the move, (2,) px (for analysis only)
+    true_bend_offset_px: float  # ground truth D after the move, px
+    move_time_s: float  # simulated time of the move, s
+    sim_time_s: float  # the env's episode time after the move, s
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain floats and lists (the fuzzy result flattened by ``FuzzyResult.to_dict``)."""
+        return {
+            "iteration": self.iteration,
+            "e_trans_px": self.e_trans_px,
+            "e_trans_cm": self.e_trans_cm,
+            "e_rot_deg": self.e_rot_deg,
+            "d_current_px": self.d_current_px,
+            "tip_px": [float(v) for v in self.tip_px],
+            "fuzzy": self.fuzzy.to_dict(),
+            "translation_mm": self.translation_mm,
+            "rotation_deg": self.rotation_deg,
+            "rotation_sign": self.rotation_sign,
+            "flipped": self.flipped,
+            "pose_after": self.pose_after.as_dict(),
+            "true_tip_px": [float(v) for v in self.true_tip_px],
+            "true_bend_offset_px": self.true_bend_offset_px,
+            "move_time_s": self.move_time_s,
+            "sim_time_s": self.sim_time_s,
+        }
+
+
+@dataclass(frozen=True)
+class CorrectionSummary:
+    """The outcome of one correction loop."""
+
+    success: bool  # both errors within their thresholds
+    reason: str  # "converged", "max_iterations" or "perception_lost"
+    iterations: int  # robot moves made
+    e_trans_px: float  # final signed translation error, px (NaN when never perceived)
+    e_trans_cm: float  # the same, cm
+    e_rot_deg: float  # final rotation error, deg
+    d_target_px: float  # the target's D, px
+    p_target_px: tuple[float, float]  # the target's tip, px
+    final_pose: dict[str, Any]  # last valid perceived pose (PoseReading.as_dict())
+    flips: int  # rotation sign flips by the probe
+    translation_mm: float  # sum of commanded translations, mm
+    rotation_deg: float  # sum of commanded base rotations (signed), deg
+    rotation_abs_deg: float  # sum of their magnitudes, deg
+    duration_s: float  # simulated time the loop took, s
+    perception_failures: int  # iterations whose perception failed
+
+    def to_dict(self) -> dict[str, Any]:
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items()}
+
+
+@dataclass(frozen=True)
+class CorrectionResult:
+    summary: CorrectionSummary
+    steps: list[CorrectionStep] = field(default_factory=list)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "summary": self.summary.to_dict(),
+            "steps": [s.to_dict() for s in self.steps],
+        }
+
+
+class CorrectionLoop:
+    """Algorithm 1's while loop around any pose source (vision by default).
+
+    Args:
+        config: thresholds and knobs (:class:`CorrectionConfig`).
+        pose_source: frame -> :class:`PoseReading`; None: the vision pipeline, built for the
+            env of the first correction (its entry pixel tells the proximal end).
+        controller: the fuzzy controller; None: the paper's sets with ``config.rules``.
+    """
+
+    def __init__(
+        self,
+        config: CorrectionConfig | None = None,
+        *,
+        pose_source: PoseSource | None = None,
+        controller: FuzzyController | None = None,
+    ):
+        self.config = config or CorrectionConfig()
+        self.pose_source = pose_source
+        if controller is None:
+            rules = CORRECTION_RULES if self.config.rules == "decoupled" else DEFAULT_RULES
+            controller = FuzzyController(FuzzyConfig(rules=rules))
+        self.controller = controller
+        self._rng: np.random.Generator | None = None
+
+    def run(
+        self,
+        env,
+        d_target_px: float,
+        p_target_px: np.ndarray,
+        on_iteration: Callable[[CorrectionStep], None] | None = None,
+    ) -> CorrectionResult:
+        """Run the loop to its end; every step is also passed to ``on_iteration``."""
+        steps: list[CorrectionStep] = []
+        gen = self.iterate(env, d_target_px, p_target_px)
+        while True:
+            try:
+                step = next(gen)
+            except StopIteration as stop:
+                return CorrectionResult(stop.value, steps)
+            steps.append(step)
+            if on_iteration is not None:
+                on_iteration(step)
+
+    def iterate(
+        self, env, d_target_px: float, p_target_px: np.ndarray
+    ) -> Generator[CorrectionStep, None, CorrectionSummary]:
+        """Yield one :class:`CorrectionStep` per robot move; return the summary.
+
+        ``env`` is a BifurcationNavEnv (or a wrapper) inside ``begin_step()``; the loop calls
+        only ``env.unwrapped.frame()`` and ``env.unwrapped.move()``. ``d_target_px``: target D,
+        px; ``p_target_px``: target tip (col, row), px.
+        """
+        cfg = self.config
+        base = env.unwrapped
+        if self.pose_source is None:
+            entry = base.camera.to_px(base.phantom.entry_point)
+            self.pose_source = VisionPoseSource(entry)
+        mm_per_px = base.camera.spec.mm_per_px
+        px_per_cm = cfg.px_per_cm or 10.0 / mm_per_px
+        d_max = cfg.d_max_px or base.config.catheter.max_offset_mm / mm_per_px
+        p_target = np.asarray(p_target_px, float)
+        d_target = float(d_target_px)
+        start_time = base.sim_time_s
+
+        def errors(r: PoseReading) -> tuple[float, float]:
+            e_rot = rotation_error_deg(d_target, r.bend_offset_px, d_max, cfg.rot_mapping)
+            return e_rot, translation_error_px(p_target, r, cfg.trans_error)
+
+        sign = cfg.initial_rotation_sign
+        flips = 0
+        last_direction = 0.0  # sign of the last non-zero base rotation, for the dead band
+        totals = np.zeros(3)  # translation, rotation, |rotation|
+        reading = self._perceive(base)
+        last_valid = reading if reading.ok else None
+        # failed perceptions: in a row (the loop acts on the last valid pose meanwhile, as the
+        # paper reuses the last valid frame) and in all
+        streak = fails = 0 if reading.ok else 1
+        iteration = 0
+        reason = REASON_MAX_ITERATIONS
+        while True:
+            if last_valid is None or streak >= cfg.max_perception_failures:
+                reason = REASON_PERCEPTION
+                break
+            e_rot, e_trans_px = errors(last_valid)
+            if abs(e_rot) <= cfg.eps_rot_deg and abs(e_trans_px) / px_per_cm <= cfg.eps_trans_cm:
+                reason = REASON_CONVERGED
+                break
+            if iteration >= cfg.max_iterations:
+                break
+            e_trans_cm = e_trans_px / px_per_cm
+            fuzzy = self.controller(e_trans_cm, e_rot)
+            translation = float(fuzzy.translation_mm)
+            rotation = sign * float(fuzzy.rotation_deg)
+            if rotation != 0.0:
+                if last_direction and math.copysign(1.0, rotation) != last_direction:
+                    rotation += math.copysign(cfg.backlash_comp_deg, rotation)
+                last_direction = math.copysign(1.0, rotation)
+            move_time = base.move(translation, rotation, overhead_s=cfg.iteration_overhead_s)
+            totals += (translation, rotation, abs(rotation))
+            after = self._perceive(base)
+            flipped = False
+            if after.ok:
+                # The probe: D moved against the commanded direction -> the sign was wrong.
+                moved = after.bend_offset_px - last_valid.bend_offset_px
+                wanted = math.copysign(1.0, float(fuzzy.rotation_deg))
+                if fuzzy.rotation_deg != 0.0 and moved * wanted < -cfg.probe_tol_px:
+                    sign, flipped = -sign, True
+                    flips += 1
+                streak = 0
+            else:
+                streak += 1
+                fails += 1
+            truth = base.frame()
+            yield CorrectionStep(
+                iteration=iteration,
+                e_trans_px=e_trans_px,
+                e_trans_cm=e_trans_cm,
+                e_rot_deg=e_rot,
+                d_current_px=last_valid.bend_offset_px,
+                tip_px=last_valid.tip_px,
+                fuzzy=fuzzy,
+                translation_mm=translation,
+                rotation_deg=rotation,
+                rotation_sign=-sign if flipped else sign,
+                flipped=flipped,
+                pose_after=after,
+                true_tip_px=np.asarray(truth.tip_px, float),
+                true_bend_offset_px=float(truth.bend_offset_px),
+                move_time_s=move_time,
+                sim_time_s=base.sim_time_s,
+            )
+            iteration += 1
+            if after.ok:
+                last_valid = after
+
+        e_rot, e_trans_px = errors(last_valid) if last_valid is not None else (math.nan,) * 2
+        return CorrectionSummary(
+            success=reason == REASON_CONVERGED,
+            reason=reason,
+            iterations=iteration,
+            e_trans_px=e_trans_px,
+            e_trans_cm=e_trans_px / px_per_cm,
+            e_rot_deg=e_rot,
+            d_target_px=d_target,
+            p_target_px=(float(p_target[0]), float(p_target[1])),
+            final_pose=(last_valid or PoseReading(ok=False)).as_dict(),
+            flips=flips,
+            translation_mm=float(totals[0]),
+            rotation_deg=float(totals[1]),
+            rotation_abs_deg=float(totals[2]),
+            duration_s=base.sim_time_s - start_time,
+            perception_failures=fails,
+        )
+
+    def _perceive(self, base) -> PoseReading:
+        """The pose in the current frame; on failure, up to ``reacquire`` fresh renders of the
+        same state (the paper's "short pause and reacquisition")."""
+        reading = self.pose_source(base.frame())
+        for _ in range(self.config.reacquire):
+            if reading.ok:
+                break
+            if self._rng is None:
+                # drawn once, lazily: a correction that never fails leaves the env's stream alone
+                self._rng = np.random.default_rng(int(base.np_random.integers(2**62)))
+            reading = self.pose_source(base.camera.render(base.sim, self._rng))
+        return reading

@@ -1,0 +1,240 @@
+"""A person as the expert: designate the target pose at a terminal, then watch the correction.
+
+At each junction :class:`HumanExpert` writes the current camera frame and a few candidate poses
+(the catheter just before the branch point with the bend turned to evenly spaced angles: the
+paper's "predefined library" of postures) as PNG files, lists them with their D, tip pixel and
+the way each would take, and reads one line:
+
+* ``N``: take candidate N;
+* ``D COL ROW [PUSH_MM]``: target bend offset D (px) and tip pixel (col, row), optionally the
+  push past the pose (mm; default ``push_mm``);
+* ``D``: target bend offset only, the tip where it is now;
+* ``s`` (or an empty input stream): no correction here, the policy acts.
+
+While the loop runs, each iteration's errors and commands are written out; at the end, the
+outcome and the final frame's PNG. Streams are injectable, so a script (``io.StringIO``) can
+play the person in tests. :func:`run_human_episode` runs a whole episode with a person at the
+junctions and the push-forward demonstrator in between.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+from typing import Any, TextIO
+
+import cv2
+import numpy as np
+
+from cathlog.control.demonstrator import make_demonstrator
+from cathlog.control.expert import Expert, ExpertTarget, Junction, render_pose
+from cathlog.control.pose_source import PoseSource, make_pose_source
+from cathlog.control.rollout import EpisodeResult, run_episode
+
+
+def predicted_way(env, arc_mm: float, theta_rad: float) -> str:
+    """The vessel the tip would take at branch ``arc_mm`` of its vessel with bend θ, by the
+    simulator's rule without its noise (for labelling candidates)."""
+    base = env.unwrapped
+    sim, phantom = base.sim, base.phantom
+    v = phantom.vessels[sim.tip_vessel]
+    d = sim.pose_at(sim.state.depth + (arc_mm - sim.tip_arc), theta_rad).direction
+    ways = {
+        ch: float(d @ phantom.vessels[ch].direction(0.0))
+        for b, ch in phantom.branches[v.id]
+        if abs(b - arc_mm) < 1e-6
+    }
+    if v.length - arc_mm > 2.0:
+        ways[v.id] = float(d @ v.direction(arc_mm)) + sim.config.branch_margin
+    return max(ways, key=ways.__getitem__)
+
+
+class HumanExpert(Expert):
+    """Asks a person for the target pose (see the module docstring).
+
+    Args:
+        input: where answers are read from (default ``sys.stdin``).
+        output: where prompts and progress go (default ``sys.stdout``).
+        image_dir: folder for the PNG files (created).
+        candidates: number of candidate poses offered (bend angles 360 / n apart).
+        clearance_mm: candidates put the tip this far before the branch point, mm.
+        push_mm: default push past the designated pose, mm (crosses the junction).
+        pose_source: extracts D and the tip from candidate images; default vision.
+        max_tries: unreadable answers before the junction is skipped.
+    """
+
+    name = "human"
+
+    def __init__(
+        self,
+        *,
+        input: TextIO | None = None,
+        output: TextIO | None = None,
+        image_dir: str | Path = "recordings/human",
+        candidates: int = 6,
+        clearance_mm: float = 2.0,
+        push_mm: float = 4.0,
+        pose_source: PoseSource | None = None,
+        max_tries: int = 3,
+    ):
+        self.input = input if input is not None else sys.stdin
+        self.output = output if output is not None else sys.stdout
+        self.image_dir = Path(image_dir)
+        self.n_candidates = candidates
+        self.clearance_mm = clearance_mm
+        self.push_mm = push_mm
+        self.pose_source = pose_source
+        self.max_tries = max_tries
+        self.episode = 0
+        self._env = None
+        self._rng = np.random.default_rng(0)
+
+    def _say(self, text: str) -> None:
+        self.output.write(text + "\n")
+        self.output.flush()
+
+    def _write_png(self, name: str, image: np.ndarray) -> Path:
+        self.image_dir.mkdir(parents=True, exist_ok=True)
+        path = self.image_dir / name
+        cv2.imwrite(str(path), image)
+        return path
+
+    def _candidates(self, env, junction: Junction, stem: str) -> list[dict[str, Any]]:
+        base = env.unwrapped
+        sim = base.sim
+        depth = sim.state.depth + (junction.arc_mm - self.clearance_mm - sim.tip_arc)
+        out = []
+        for k in range(self.n_candidates):
+            theta = 2 * math.pi * k / self.n_candidates
+            frame = render_pose(base, depth, theta, self._rng)
+            reading = self.pose_source(frame)
+            d = reading.bend_offset_px if reading.ok else float(frame.bend_offset_px)
+            tip = reading.tip_px if reading.ok else np.asarray(frame.tip_px, float)
+            out.append(
+                {
+                    "d": float(d),
+                    "tip": np.asarray(tip, float),
+                    "way": predicted_way(base, junction.arc_mm, theta),
+                    "image": frame.image,
+                    "path": self._write_png(f"{stem}_candidate{k + 1}.png", frame.image),
+                }
+            )
+        return out
+
+    def target(self, env, junction: Junction) -> ExpertTarget | None:
+        base = env.unwrapped
+        self._env = base
+        if self.pose_source is None:
+            self.pose_source = make_pose_source("vision", base, track=False)
+        stem = f"ep{self.episode:03d}_{junction.key.replace('@', '_')}"
+        frame = base.frame()
+        now = self.pose_source(frame)
+        current = self._write_png(f"{stem}_current.png", frame.image)
+        offered = self._candidates(env, junction, stem) if math.isfinite(junction.arc_mm) else []
+        tip_now = now.tip_px if now.ok else np.asarray(frame.tip_px, float)
+        d_now = now.bend_offset_px if now.ok else float(frame.bend_offset_px)
+        self._say(
+            f"\nBifurcation {junction.key} ahead. Tip at ({tip_now[0]:.0f}, {tip_now[1]:.0f}) px, "
+            f"D = {d_now:+.1f} px. Current frame: {current}"
+        )
+        for k, c in enumerate(offered, start=1):
+            self._say(
+                f"  {k}: D = {c['d']:+6.1f} px, tip ({c['tip'][0]:.0f}, {c['tip'][1]:.0f}) px, "
+                f"enters {c['way']}   {c['path']}"
+            )
+        for _ in range(self.max_tries):
+            self._say(
+                "Rotate the bend: pick a candidate by number, or enter 'D COL ROW [PUSH_MM]' "
+                "(target D px and tip pixel), 'D' alone (keep the tip), or 's' to skip:"
+            )
+            line = self.input.readline()
+            if not line:  # end of input: nobody is there
+                self._say("no answer: skipping this junction")
+                return None
+            answer = self._parse(line, offered, tip_now)
+            if answer == "skip":
+                self._say("skipped: the policy acts")
+                return None
+            if isinstance(answer, str):
+                self._say(answer)
+                continue
+            d, tip, push, way, image = answer
+            self._say(f"target: D = {d:+.1f} px, tip ({tip[0]:.0f}, {tip[1]:.0f}) px")
+            return ExpertTarget(
+                junction=junction.key,
+                d_target_px=d,
+                p_target_px=tip,
+                daughter=way,
+                push_mm=push,
+                source=self.name,
+                image=image if image is not None else frame.image,
+                meta={"answer": line.strip()},
+            )
+        self._say(f"no valid answer in {self.max_tries} tries: skipping this junction")
+        return None
+
+    def _parse(self, line: str, offered: list[dict[str, Any]], tip_now: np.ndarray):
+        """(D, tip, push, way, image), "skip", or an error message to show."""
+        words = line.split()
+        if not words or words[0].lower() in ("s", "skip"):
+            return "skip" if words else "empty answer; type 's' to skip"
+        if len(words) == 1 and words[0].isdigit():
+            k = int(words[0])
+            if not 1 <= k <= len(offered):
+                return f"no candidate {k}; pick 1 to {len(offered)}"
+            c = offered[k - 1]
+            return c["d"], c["tip"].copy(), self.push_mm, c["way"], c["image"]
+        try:
+            values = [float(w) for w in words]
+        except ValueError:
+            return f"cannot read {line.strip()!r}: expected numbers"
+        if not all(math.isfinite(v) for v in values) or len(values) not in (1, 3, 4):
+            return f"cannot read {line.strip()!r}: expected N, 'D', 'D COL ROW' or 'D COL ROW PUSH'"
+        tip = np.array(values[1:3]) if len(values) >= 3 else np.asarray(tip_now, float).copy()
+        push = values[3] if len(values) == 4 else self.push_mm
+        return values[0], tip, push, "", None
+
+    def watch(self, step) -> None:
+        self._say(
+            f"  iteration {step.iteration + 1}: e_trans {step.e_trans_cm:+.2f} cm, "
+            f"e_rot {step.e_rot_deg:+.1f} deg -> push {step.translation_mm:+.2f} mm, "
+            f"rotate {step.rotation_deg:+.1f} deg"
+        )
+
+    def finish(self, record: dict[str, Any]) -> None:
+        s = record["summary"]
+        outcome = "converged" if s["success"] else f"stopped ({s['reason']})"
+        where = record["entered"] or "no crossing"
+        line = (
+            f"correction {outcome} after {s['iterations']} iterations: e_trans "
+            f"{s['e_trans_cm']:+.2f} cm, e_rot {s['e_rot_deg']:+.1f} deg; at the junction: {where}"
+        )
+        if self._env is not None:
+            stem = f"ep{self.episode:03d}_{record['junction']['key'].replace('@', '_')}"
+            line += (
+                f". Final frame: {self._write_png(f'{stem}_final.png', self._env.frame().image)}"
+            )
+        self._say(line)
+
+
+def run_human_episode(
+    env,
+    *,
+    seed: int = 0,
+    input: TextIO | None = None,
+    output: TextIO | None = None,
+    image_dir: str | Path = "recordings/human",
+    pose_source: str = "vision",
+    episode: int = 0,
+) -> EpisodeResult:
+    """One episode of ``env`` (a BifurcationNavEnv) with a person as the expert at every
+    junction and the push-forward demonstrator between them; returns the episode's result."""
+    expert = HumanExpert(input=input, output=output, image_dir=image_dir)
+    wrapped, policy = make_demonstrator(env, expert=expert, pose_source=pose_source)
+    result = run_episode(wrapped, policy, episode, seed)
+    expert._say(
+        f"episode {'reached the target' if result.success else 'failed: ' + result.failure} "
+        f"in {result.steps} steps, {result.sim_time_s:.1f} s"
+    )
+    return result
