@@ -97,6 +97,64 @@ def _branch_count(skeleton: np.ndarray, center_rc: np.ndarray, radius_px: float)
     return n - 1
 
 
+def _branches(adj, degree: np.ndarray, members: set[int], max_steps: int) -> list[list[int]]:
+    """Skeleton pixel paths leaving a junction cluster, each followed until the next junction,
+    an end, or ``max_steps`` pixels."""
+    out = []
+    for m in members:
+        for n in adj.indices[adj.indptr[m] : adj.indptr[m + 1]]:
+            if n in members:
+                continue
+            path, prev, cur = [int(n)], m, int(n)
+            while degree[cur] == 2 and len(path) < max_steps:
+                nbrs = adj.indices[adj.indptr[cur] : adj.indptr[cur + 1]]
+                nxt = int(nbrs[0] if nbrs[0] != prev else nbrs[1])
+                prev, cur = cur, nxt
+                path.append(cur)
+            out.append(path)
+    return out
+
+
+def refine_junction(
+    rc: np.ndarray,
+    adj,
+    members: np.ndarray,
+    radius_px: float,
+    *,
+    near: float = 1.2,
+    far: float = 3.5,
+) -> np.ndarray | None:
+    """Where the branches' centerlines cross, near a skeleton junction; (row, col) or None.
+
+    The skeleton's junction is the centre of the largest disc inside the fork, up to a lumen
+    radius or more (acute forks) from where the centerlines cross (the catheter's
+    bifurcation). Each branch is traced along the skeleton from the junction and fitted by a
+    line between ``near`` and ``far`` lumen radii from it, beyond the fork's distortion; the
+    least-squares crossing of those lines is returned, or None when fewer than two branches
+    are clean or the lines are (nearly) parallel.
+    """
+    degree = np.diff(adj.indptr)
+    center = rc[members].mean(axis=0)
+    r = max(radius_px, 2.0)
+    normal_sum, rhs, lines = np.zeros((2, 2)), np.zeros(2), 0
+    for path in _branches(adj, degree, set(members.tolist()), int(4 * far * r)):
+        pts = rc[path].astype(float)
+        d = np.hypot(*(pts - center).T)
+        pts = pts[(d >= near * r) & (d <= far * r)]
+        if len(pts) < 4:
+            continue
+        mean = pts.mean(axis=0)
+        _, _, vt = np.linalg.svd(pts - mean, full_matrices=False)
+        proj = np.eye(2) - np.outer(vt[0], vt[0])
+        normal_sum += proj
+        rhs += proj @ mean
+        lines += 1
+    if lines < 2 or np.linalg.cond(normal_sum) > 1e4:
+        return None
+    crossing = np.linalg.solve(normal_sum, rhs)
+    return crossing if np.hypot(*(crossing - center)) <= 2.5 * r else None
+
+
 def find_bifurcations(
     vessel_mask: np.ndarray,
     *,
@@ -104,6 +162,7 @@ def find_bifurcations(
     min_branch_px: float = 10.0,
     spur_relative: float = 2.0,
     fill_holes_px: int = 64,
+    refine: bool = True,
 ) -> np.ndarray:
     """Bifurcation points of a vessel mask.
 
@@ -115,6 +174,9 @@ def find_bifurcations(
             branch point is a spur (see :func:`prune_spurs`).
         fill_holes_px: holes in the mask up to this area are filled first, px (a hole would
             make a loop, and a loop two false branch points).
+        refine: move each junction to where its branches' centerlines cross
+            (:func:`refine_junction`); False keeps the skeleton's junction (the centre of the
+            largest disc in the fork).
 
     Returns:
         (M, 2) float px ``(col, row)``, one row per bifurcation, sorted by row then column;
@@ -131,7 +193,8 @@ def find_bifurcations(
         skeletonize_mask(padded), min_branch_px, distance=dist, relative=spur_relative
     )
     rc, adj = skeleton_graph(skel)
-    junction = rc[_degrees(adj) >= 3]
+    junction_index = np.nonzero(_degrees(adj) >= 3)[0]
+    junction = rc[junction_index]
     if len(junction) == 0:
         return np.zeros((0, 2))
     marks = np.zeros(skel.shape, np.uint8)
@@ -146,6 +209,11 @@ def find_bifurcations(
         center = members.mean(axis=0)
         extent = float(np.hypot(*(members - center).T).max())
         if _branch_count(skel, center, extent + cluster_px / 2 + 2.0) >= 3:
+            if refine:
+                radius = float(dist[round(center[0]), round(center[1])])
+                index = np.nonzero(lab == label)[0]
+                crossing = refine_junction(rc, adj, junction_index[index], radius)
+                center = center if crossing is None else crossing
             points.append(center[::-1] - 1.0)  # (row, col) in the padded frame -> (col, row)
     if not points:
         return np.zeros((0, 2))

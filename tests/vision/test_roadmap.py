@@ -34,7 +34,7 @@ def test_two_forks_give_two_points_and_a_tube_none():
     )
     points = find_bifurcations(mask)
     assert points.shape == (2, 2)
-    assert np.allclose(points[:, 0], [120.0, 360.0], atol=3.0)
+    assert np.allclose(np.sort(points[:, 0]), [120.0, 360.0], atol=3.0)
     tube = np.zeros((100, 300), np.uint8)
     cv2.line(tube, (10, 50), (290, 60), 1, 30)
     assert find_bifurcations(tube.astype(bool)).shape == (0, 2)
@@ -49,3 +49,20 @@ def test_nearest_bifurcation_ahead_ignores_those_behind():
     assert nearest_bifurcation_ahead(points, tip, -up) == (2, pytest.approx(50.0))
     assert nearest_bifurcation_ahead(points, tip, np.array([1.0, 0.0])) is None
     assert nearest_bifurcation_ahead(np.zeros((0, 2)), tip, up) is None
+
+
+def test_refined_junctions_sit_where_the_simulated_centerlines_meet():
+    from cathlog.sim.camera import Camera
+    from cathlog.sim.phantom import load_phantom
+
+    phantom = load_phantom("tortuous")
+    camera = Camera(phantom)
+    true = camera.to_px(phantom.bifurcation_points())
+    raw = find_bifurcations(camera.vessel_mask, refine=False)
+    refined = find_bifurcations(camera.vessel_mask)
+    assert len(refined) == len(true) == 2
+
+    def error(points):
+        return max(np.min(np.hypot(*(points - t).T)) for t in true)
+
+    assert error(refined) < 15.0 < error(raw)
