@@ -121,6 +121,15 @@ class CatheterState:
     events: list[str] = field(default_factory=list)  # branch decisions of the last action
 
 
+SMOOTH_MM = 1.5  # σ of the shaft's smoothing across junction corners
+_SMOOTH_STEP = 0.5  # mm between the smoothing kernel's samples
+_OFFSETS = np.arange(-3 * SMOOTH_MM, 3 * SMOOTH_MM + 1e-9, _SMOOTH_STEP)
+_GAUSS = np.exp(-0.5 * (_OFFSETS / SMOOTH_MM) ** 2)
+_WEIGHTS = _GAUSS / _GAUSS.sum()
+# derivative of the Gaussian-smoothed curve: d/da Σ w(o) p(a + o) = -Σ w'(o) p(a + o)
+_SLOPES = _OFFSETS * _GAUSS / (SMOOTH_MM**2 * _GAUSS.sum())
+
+
 class CatheterSim:
     """Kinematics of the catheter in one phantom. Randomness comes only from the ``rng`` passed."""
 
@@ -222,24 +231,55 @@ class CatheterSim:
                 return v.pos[i], v.tan[i], seg.vessel, s
         raise AssertionError("the path always has a root segment")
 
+    def path_positions(self, a: np.ndarray) -> np.ndarray:
+        """(N, 3) mm: the centerline path at path arcs ``a`` (mm; beyond the tip: along its
+        vessel; before the entry: the entry point)."""
+        a = np.asarray(a, dtype=float)
+        out = np.empty((len(a), 3))
+        segs = self.state.segments
+        for k, seg in enumerate(segs):
+            lo = -np.inf if k == 0 else seg.path_start
+            hi = segs[k + 1].path_start if k + 1 < len(segs) else np.inf
+            sel = (a >= lo) & (a < hi)
+            if not sel.any():
+                continue
+            v = self.phantom.vessels[seg.vessel]
+            idx = ((seg.s0 + a[sel] - seg.path_start) / TABLE_STEP_MM + 0.5).astype(int)
+            out[sel] = v.pos[np.clip(idx, 0, len(v.pos) - 1)]
+        return out
+
+    def shaft_at(self, a: float) -> tuple[np.ndarray, np.ndarray]:
+        """(position, unit tangent) of the shaft at path arc ``a`` (mm).
+
+        The follow-the-leader path has a corner where it enters a daughter vessel; a real
+        shaft is smooth there. Position and tangent are those of the path smoothed by a
+        Gaussian of ``SMOOTH_MM`` (the same kernel that :meth:`shaft_points` draws with), so
+        what the camera shows and the bend's base agree near junctions.
+        """
+        pts = self.path_positions(a + _OFFSETS)
+        p = _WEIGHTS @ pts
+        t = _SLOPES @ pts
+        n = math.sqrt(float(t @ t))
+        if n < 1e-9:
+            return p, self.path_point(a)[1]
+        return p, t / n
+
     def shaft_points(self, spacing_mm: float = 1.0, bend_samples: int = 8) -> np.ndarray:
-        """(N, 3) mm: the catheter from the entry to the tip, for drawing."""
+        """(N, 3) mm: the catheter from the entry to the tip, for drawing (the shaft smoothed
+        as in :meth:`shaft_at`, then the bend)."""
         st = self.state
         pose = self.pose()
         bend_start = max(0.0, st.depth - self.config.bend_length_mm)
         pieces = []
-        segs = st.segments
-        for k, seg in enumerate(segs):
-            end = segs[k + 1].path_start if k + 1 < len(segs) else bend_start
-            end = min(end, bend_start)
-            if end <= seg.path_start:
-                continue
-            v = self.phantom.vessels[seg.vessel]
-            a = np.arange(seg.path_start, end, spacing_mm)
-            idx = np.clip(
-                ((seg.s0 + a - seg.path_start) / TABLE_STEP_MM + 0.5).astype(int), 0, len(v.pos) - 1
+        if bend_start > 0:
+            # fine samples, smoothed by the shaft kernel, kept every spacing_mm
+            fine = np.arange(_OFFSETS[0], bend_start + _OFFSETS[-1] + 1e-9, _SMOOTH_STEP)
+            raw = self.path_positions(fine)
+            smooth = np.stack(
+                [np.convolve(raw[:, i], _WEIGHTS[::-1], mode="valid") for i in range(3)], axis=1
             )
-            pieces.append(v.pos[idx])
+            keep = max(1, round(spacing_mm / _SMOOTH_STEP))
+            pieces.append(smooth[:-1:keep])
         length = st.depth - bend_start
         u = np.linspace(0.0, length, bend_samples)[:, None]
         kappa = pose.bend_angle / length if length > 0 else 0.0
@@ -271,7 +311,7 @@ class CatheterSim:
         c = self.config
         bend_start = max(0.0, depth - c.bend_length_mm)
         length = depth - bend_start
-        b, t, _, _ = self.path_point(bend_start)
+        b, t = self.shaft_at(bend_start)
         centre, centre_t, vessel, arc = self.path_point(depth)
         n = self._frame(t, theta)
         allowed = max(0.0, self.phantom.vessels[vessel].radius(arc) - self._radius)
