@@ -64,3 +64,5 @@ LR_IS_INTERVENTION = "complementary_info.is_intervention"
 LR_POLICY_ACTION = "complementary_info.policy_action"
 INFO_PERCEPTION = "perception"  # image mode: ok, source, failure, counters, centerline_px
 INFO_EXECUTED_ACTION = "executed_action"  # the normalised action actually executed
+INFO_CORRECTION = "correction"  # an expert correction's record (junction, target, loop, steps)
+INFO_EXPERT_IMAGE = "expert_image"  # the expert pose image I_expert of that correction

@@ -47,8 +47,8 @@ from cathlog.control.pose_source import PoseSource, make_pose_source, reset_pose
 from cathlog.errors import ConfigError
 
 # info keys of a correction transition (beside cathlog.constants' INFO_IS_INTERVENTION, ...)
-INFO_CORRECTION = "correction"
-INFO_EXPERT_IMAGE = "expert_image"
+INFO_CORRECTION = K.INFO_CORRECTION
+INFO_EXPERT_IMAGE = K.INFO_EXPERT_IMAGE
 
 JunctionDetector = Callable[[Any, dict], Junction | None]
 
