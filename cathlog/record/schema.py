@@ -540,8 +540,8 @@ def _timestamp(msg: Any, log_time_ns: int) -> None:
     msg.timestamp.FromNanoseconds(log_time_ns)
 
 
-def image_message(image: np.ndarray, log_time_ns: int) -> RawImage:
-    """A foxglove.RawImage of a uint8 frame: (H, W) as mono8, (H, W, 3) as rgb8."""
+def check_image(image: np.ndarray) -> np.ndarray:
+    """A camera frame as recorded: C-contiguous uint8, (H, W) (mono8) or (H, W, 3) (rgb8)."""
     image = np.asarray(image)
     if (
         image.dtype != np.uint8
@@ -552,18 +552,58 @@ def image_message(image: np.ndarray, log_time_ns: int) -> RawImage:
             f"camera frame of dtype {image.dtype} and shape {image.shape} cannot be recorded; "
             "expected uint8 of shape (H, W) (mono8) or (H, W, 3) (rgb8)"
         )
+    return np.ascontiguousarray(image)
+
+
+def _image_header(image: np.ndarray, log_time_ns: int) -> RawImage:
+    """The RawImage of a checked frame without its pixels and frame id."""
     height, width = image.shape[:2]
     channels = 1 if image.ndim == 2 else 3
     msg = RawImage(
-        frame_id=FRAME_CAMERA,
         width=width,
         height=height,
         encoding="mono8" if channels == 1 else "rgb8",
         step=width * channels,
-        data=np.ascontiguousarray(image).tobytes(),
     )
     _timestamp(msg, log_time_ns)
     return msg
+
+
+def image_message(image: np.ndarray, log_time_ns: int) -> RawImage:
+    """A foxglove.RawImage of a uint8 frame: (H, W) as mono8, (H, W, 3) as rgb8."""
+    image = check_image(image)
+    msg = _image_header(image, log_time_ns)
+    msg.frame_id, msg.data = FRAME_CAMERA, image.tobytes()
+    return msg
+
+
+_DATA_TAG = bytes([RawImage.DESCRIPTOR.fields_by_name["data"].number << 3 | 2])  # length-delimited
+_FRAME_ID = RawImage(frame_id=FRAME_CAMERA).SerializeToString()
+
+
+def _varint(n: int) -> bytes:
+    out = bytearray()
+    while n > 0x7F:
+        out.append(n & 0x7F | 0x80)
+        n >>= 7
+    out.append(n)
+    return bytes(out)
+
+
+def image_bytes(image: np.ndarray, log_time_ns: int) -> bytes:
+    """``image_message(image, log_time_ns).SerializeToString()``, the pixels copied once.
+
+    Building the message and serialising it copies the pixels (691 KB a frame) more than
+    once. Protobuf writes fields in number order and only ``frame_id`` (7) comes after
+    ``data`` (6), so the same bytes are: the other fields, ``data`` (tag, length, pixels), then
+    ``frame_id``.
+    """
+    image = check_image(image)
+    if not image.size:  # proto3 writes no empty field
+        return image_message(image, log_time_ns).SerializeToString()
+    head = _image_header(image, log_time_ns).SerializeToString()
+    pixels = memoryview(image).cast("B")
+    return b"".join((head, _DATA_TAG, _varint(pixels.nbytes), pixels, _FRAME_ID))
 
 
 def image_from_message(msg: RawImage) -> np.ndarray:

@@ -1,28 +1,28 @@
-"""Where the recorder's bytes go: one MCAP file, and the thread that writes it.
+"""Where the recorder's bytes go: one MCAP file, and the commands that write it.
 
 :class:`McapFile` creates a new file exclusively at its final path, or replaces an existing
 one (``overwrite``) through a temporary file beside it that is moved into place only when
 the file is finished, so an existing recording is never left half-written. Every OSError
 (a full disk, a vanished folder) becomes a :class:`RecordingError` naming the file.
 
-:class:`BackgroundWriter` runs the file's work (serialising into chunks, compressing,
-checksumming, writing) on one thread, in submission order, so the env's step pays only for
-handing the message over: a 960x720 frame costs ~0.9 ms to put into a chunk and write, more
-than half an env step. ``wait()`` blocks until everything submitted is done and re-raises the
-first error the thread met; every later call re-raises it too.
+:class:`FileCommands` is everything the recorder asks of its files, as plain commands
+(``open``, ``record``, ``frame``, ``tip``, ``flush``, ``finish``, ...) whose arguments are
+records, arrays and numbers, not protobuf messages: a message is built and serialised where
+the command runs. The recorder runs them in a writer process (:mod:`cathlog.record.process`),
+or in the caller's thread with :class:`Inline` (``background=False``); both run the same code
+in the same order, so they write the same bytes.
 """
 
 from __future__ import annotations
 
 import os
-import queue
 import tempfile
-import threading
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, Any
 
+import numpy as np
 from mcap.well_known import MessageEncoding
 from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
@@ -38,6 +38,28 @@ COMPRESSION = {
 }
 
 
+def check_destination(path: Path, *, overwrite: bool) -> None:
+    """Refuse a path that cannot become a recording (a folder, an existing file without
+    ``overwrite``), and make its folder."""
+    if path.is_dir():
+        raise RecordingError(
+            f"recording path {path} is a folder; name a .mcap file, or split the run "
+            "into run-NNNNN.mcap files with episodes_per_file"
+        )
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise RecordingError(
+            f"cannot create recording {path}: its folder cannot be made "
+            f"({err.strerror or err}); choose a writable --out"
+        ) from err
+    if path.exists() and not overwrite:
+        raise RecordingError(
+            f"recording {path} already exists; pass --overwrite (overwrite=True) "
+            "to replace it, or choose another --out"
+        )
+
+
 class McapFile:
     """One MCAP file being written: its stream, its channels, and where it will end up."""
 
@@ -48,23 +70,7 @@ class McapFile:
         self._tmp: Path | None = None
         self._finished = False
         self._failed = False
-        if path.is_dir():
-            raise RecordingError(
-                f"recording path {path} is a folder; name a .mcap file, or split the run "
-                "into run-NNNNN.mcap files with episodes_per_file"
-            )
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-        except OSError as err:
-            raise RecordingError(
-                f"cannot create recording {path}: its folder cannot be made "
-                f"({err.strerror or err}); choose a writable --out"
-            ) from err
-        if path.exists() and not overwrite:
-            raise RecordingError(
-                f"recording {path} already exists; pass --overwrite (overwrite=True) "
-                "to replace it, or choose another --out"
-            )
+        check_destination(path, overwrite=overwrite)
         try:
             if path.exists():
                 fd, tmp = tempfile.mkstemp(
@@ -118,12 +124,13 @@ class McapFile:
                 "the episodes written so far)"
             ) from err
 
-    def write(self, topic: str, message: Any, log_time_ns: int) -> None:
+    def write(self, topic: str, data: bytes, log_time_ns: int) -> None:
+        """Add one serialised message of ``topic`` at ``log_time_ns`` (run clock, ns)."""
         with self.guard():
             self._writer.add_message(
                 channel_id=self._channels[topic],
                 log_time=log_time_ns,
-                data=message.SerializeToString(),
+                data=data,
                 publish_time=log_time_ns,
             )
 
@@ -161,59 +168,94 @@ class McapFile:
             pass
 
 
-class BackgroundWriter:
-    """Runs submitted calls on one thread, in order; a bounded queue applies backpressure."""
+class FileCommands:
+    """The recorder's commands, run in order against the file being written (one at a time).
 
-    def __init__(self, max_pending: int = 64):
-        self._queue: queue.Queue[tuple[Callable[..., None], tuple[Any, ...]] | None] = queue.Queue(
-            max_pending
+    Commands carry records, arrays and numbers, never protobuf messages: a message is built
+    and serialised where the command runs, so that in the writer process the env's step pays
+    for neither (serialising a perception record's polyline alone costs ~70 us).
+    """
+
+    def __init__(self) -> None:
+        self._file: McapFile | None = None
+
+    def _current(self) -> McapFile:
+        assert self._file is not None, "the recorder writes only between open and finish"
+        return self._file
+
+    def open(
+        self, path: str, overwrite: bool, chunk_size: int, compression: str, library: str
+    ) -> None:
+        self._file = McapFile(
+            Path(path),
+            overwrite=overwrite,
+            chunk_size=chunk_size,
+            compression=compression,
+            library=library,
         )
-        self._error: BaseException | None = None
-        self._thread = threading.Thread(target=self._run, name="cathlog-recorder", daemon=True)
-        self._thread.start()
 
-    def _run(self) -> None:
-        while (item := self._queue.get()) is not None:
-            fn, args = item
-            try:
-                if self._error is None:  # after an error, drop the rest
-                    fn(*args)
-            except BaseException as err:  # re-raised in the caller's thread by check()
-                self._error = err
-            finally:
-                self._queue.task_done()
-        self._queue.task_done()
+    def metadata(self, name: str, data: Mapping[str, str]) -> None:
+        self._current().metadata(name, data)
 
-    def check(self) -> None:
-        if self._error is not None:
-            raise self._error
+    def attachment(self, name: str, media_type: str, data: bytes, log_time_ns: int) -> None:
+        self._current().attachment(name, media_type, data, log_time_ns)
 
-    def submit(self, fn: Callable[..., None], *args: Any) -> None:
-        self.check()
-        self._queue.put((fn, args))
+    def record(self, record: Any, log_time_ns: int) -> None:
+        """A record of :mod:`cathlog.record.schema` (``Step``, ``Perception``, ...)."""
+        data = record.to_proto().SerializeToString()
+        self._current().write(record.TOPIC, data, log_time_ns)
+
+    def frame(self, log_time_ns: int, image: np.ndarray) -> None:
+        self._current().write(s.TOPIC_IMAGE, s.image_bytes(image, log_time_ns), log_time_ns)
+
+    def tip(self, log_time_ns: int, tip_px: tuple[float, float], heading_deg: float) -> None:
+        msg = s.tip_message(tip_px, heading_deg, log_time_ns)
+        self._current().write(s.TOPIC_TIP, msg.SerializeToString(), log_time_ns)
+
+    def skeleton(self, log_time_ns: int, points_px: np.ndarray) -> None:
+        msg = s.skeleton_message(points_px, log_time_ns)
+        self._current().write(s.TOPIC_SKELETON, msg.SerializeToString(), log_time_ns)
+
+    def log(self, log_time_ns: int, text: str, level: str) -> None:
+        msg = s.log_message(text, level, log_time_ns)
+        self._current().write(s.TOPIC_LOG, msg.SerializeToString(), log_time_ns)
+
+    def flush(self) -> None:
+        self._current().flush()
+
+    def finish(self) -> None:
+        f, self._file = self._current(), None
+        f.finish()
+
+    def abort(self) -> None:
+        """Close without a summary, as a crash would: what was flushed stays recoverable."""
+        if self._file is not None:
+            self._file.abort()
+            self._file = None
+
+
+class Inline:
+    """Runs the recorder's commands at once, in the caller's thread (``background=False``).
+
+    The same interface as :class:`cathlog.record.process.WriterProcess`."""
+
+    def __init__(self) -> None:
+        self._commands = FileCommands()
+
+    def submit(self, command: str, *args: Any) -> None:
+        getattr(self._commands, command)(*args)
+
+    def frame(self, log_time_ns: int, image: np.ndarray) -> None:
+        self._commands.frame(log_time_ns, image)
 
     def wait(self) -> None:
-        self._queue.join()
-        self.check()
-
-    def stop(self) -> None:
-        """Finish what was submitted and end the thread (safe to call twice)."""
-        if self._thread.is_alive():
-            self._queue.put(None)
-            self._thread.join()
-
-
-class Immediate:
-    """The same interface as :class:`BackgroundWriter`, running each call at once."""
-
-    def check(self) -> None:
         pass
 
-    def submit(self, fn: Callable[..., None], *args: Any) -> None:
-        fn(*args)
-
-    def wait(self) -> None:
+    def checkpoint(self) -> None:
         pass
 
     def stop(self) -> None:
         pass
+
+    def abort(self) -> None:
+        self._commands.abort()

@@ -31,6 +31,11 @@ _HEADING = (K.OBS_NAMES.index("heading_cos"), K.OBS_NAMES.index("heading_sin"))
 CENTERLINE_STRIDE = 5
 
 
+def _floats(values: Any) -> tuple[float, ...]:
+    # Python floats, not numpy scalars: a tenth of the cost to hand to the writer process
+    return tuple(np.asarray(values, np.float64).ravel().tolist())
+
+
 def decimate(points_px: np.ndarray, stride: int = CENTERLINE_STRIDE) -> np.ndarray:
     """(N, 2) -> every ``stride``-th point, the last (the tip) always kept."""
     if len(points_px) <= 2:
@@ -120,9 +125,9 @@ class RecordEpisodes(gym.Wrapper):
                 episode=self.episode,
                 step=self._step,
                 sim_time_s=float(prev.get(K.INFO_SIM_TIME_S, 0.0)),
-                observation=tuple(np.asarray(self._obs, np.float64).ravel()),
-                action=tuple(executed.ravel()),
-                policy_action=tuple(policy_action.ravel()),
+                observation=_floats(self._obs),
+                action=_floats(executed),
+                policy_action=_floats(policy_action),
                 reward=reward,
                 reward_terms={t: float(info.get(f"reward_{t}", 0.0)) for t in K.REWARD_TERMS},
                 terminated=bool(terminated),
@@ -189,7 +194,7 @@ class RecordEpisodes(gym.Wrapper):
                 corrections=self._corrections,
                 seed=self._seed or 0,
                 has_seed=self._seed is not None,
-                final_observation=tuple(np.asarray(obs, np.float64).ravel()),
+                final_observation=_floats(obs),
                 target_distance_mm=float(info.get(K.INFO_TARGET_DISTANCE_MM, 0.0)),
             )
         )

@@ -3,7 +3,7 @@
 ::
 
     with Recorder("recordings/run/run.mcap", config=cfg, seed=0, phantom="renal.json") as rec:
-        rec.write_step(Step(...)); rec.write_frame(episode, step, sim_time_s, image)
+        rec.write_step(Step(...)); rec.write_frame(sim_time_s, image)
         rec.end_episode(EpisodeSummary(...))   # writes the summary, closes the chunk, flushes
 
 Safety. ``end_episode`` closes the open chunk and flushes the file, so a crash loses at most
@@ -11,6 +11,13 @@ the episode in flight (``cathlog recover FILE`` rewrites the complete ones). A n
 created exclusively at its final path; an existing one is only replaced with
 ``overwrite=True``, and then through a temporary file beside it that replaces it when the
 recording is closed, so an existing recording is never left half-written.
+
+Where the work happens. By default a writer process builds, serialises and writes every
+message (:mod:`cathlog.record.process`): a step pays for handing records and the frame over,
+~0.3 ms with a 960x720 frame. ``end_episode`` returns once the episode is handed over and
+the one before it is in the file; the process writes what it was handed even if this
+process is killed, and ``close`` returns once everything is in the file. Errors it meets are
+raised by the next call, as a :class:`RecordingError` naming the file.
 
 Splitting. With ``episodes_per_file=N``, ``path`` is a folder and every N episodes go to the
 next of ``run-00000.mcap``, ``run-00001.mcap``, ...; each file carries the same metadata and
@@ -32,7 +39,8 @@ import numpy as np
 
 from cathlog.errors import RecordingError
 from cathlog.record import schema as s
-from cathlog.record.sink import COMPRESSION, BackgroundWriter, Immediate, McapFile
+from cathlog.record.process import WriterProcess
+from cathlog.record.sink import COMPRESSION, Inline, check_destination
 
 SPLIT_PATTERN = "run-{index:05d}.mcap"
 DEFAULT_CHUNK_SIZE = 1 << 20  # bytes; a chunk closes sooner at every episode's end
@@ -82,8 +90,10 @@ class Recorder:
         compression: "zstd" (default), "lz4" or "none" for the MCAP chunks. Sensor noise
             makes frames nearly incompressible: zstd saves ~33% of a 960x720 frame for
             ~3 ms of CPU, more than an env step, so record frames with "none".
-        background: write on a thread of its own (the default), so that a step pays only
-            for handing its messages over; errors surface at the next call.
+        background: write in a process of its own (the default; see
+            :mod:`cathlog.record.process`), so that a step pays only for handing its records
+            over; errors surface at the next call. False: write in this thread, each call
+            returning once its message is written (the same bytes, ~1 ms a frame slower).
     """
 
     def __init__(
@@ -119,12 +129,14 @@ class Recorder:
         self._last_ns = 0
         self._episodes_in_file = 0
         self._file_index = 0
-        self._file: McapFile | None = None
+        self._file_open = False
         self._closed = False
-        self._worker = BackgroundWriter() if background else Immediate()
         self.paths: list[Path] = []  # every file written (or being written), in order
         if episodes_per_file is not None:
             self._refuse_existing_split()
+        # refused here, before a writer process starts; the process opens the file
+        check_destination(self._file_path(), overwrite=overwrite)
+        self._sink = WriterProcess() if background else Inline()
         self._open_file()
 
     # --- setup -----------------------------------------------------------------------------
@@ -181,23 +193,20 @@ class Recorder:
         return self._root / SPLIT_PATTERN.format(index=self._file_index)
 
     def _open_file(self) -> None:
-        f = McapFile(
-            self._file_path(),
-            overwrite=self._overwrite,
-            chunk_size=self._chunk_size,
-            compression=self._compression,
-            library=f"cathlog {_package_version('cathlog')}",
-        )
-        self._file = f
-        self.paths.append(f.path)
+        path = self._file_path()
+        library = f"cathlog {_package_version('cathlog')}"
+        submit = self._sink.submit
+        submit("open", str(path), self._overwrite, self._chunk_size, self._compression, library)
+        self._file_open = True
+        self.paths.append(path)
         recording = {**self._metadata[s.META_RECORDING], s.KEY_FILE_INDEX: str(self._file_index)}
-        self._worker.submit(f.metadata, s.META_RECORDING, recording)
+        submit("metadata", s.META_RECORDING, recording)
         for name, data in self._metadata.items():
             if name != s.META_RECORDING:
-                self._worker.submit(f.metadata, name, data)
+                submit("metadata", name, data)
         phantom_file, data, _ = self._phantom
         if phantom_file:
-            self._worker.submit(f.attachment, phantom_file, s.MEDIA_JSON, data, self._clock_ns)
+            submit("attachment", phantom_file, s.MEDIA_JSON, data, self._clock_ns)
 
     @property
     def path(self) -> Path:
@@ -205,58 +214,67 @@ class Recorder:
         return self.paths[-1]
 
     # --- writing ---------------------------------------------------------------------------
-    def _current(self) -> McapFile:
+    def _ready(self) -> None:
+        """Refuse writes after close; open the next file of a split run on its first write."""
         if self._closed:
             raise RecordingError(f"recording {self.path} is closed; open a new Recorder")
-        if self._file is None:
+        if not self._file_open:
             self._open_file()
-        assert self._file is not None
-        return self._file
 
     def log_time_ns(self, sim_time_s: float) -> int:
         """The run-clock time (ns) of an episode time (s since its reset)."""
         return self._clock_ns + round(float(sim_time_s) * 1e9)
 
-    def _write(self, topic: str, message: Any, sim_time_s: float) -> None:
+    def _time(self, sim_time_s: float) -> int:
+        """The log time of a message at ``sim_time_s``, after checking one may be written."""
+        self._ready()
         t = self.log_time_ns(sim_time_s)
-        self._worker.submit(self._current().write, topic, message, t)
         self._last_ns = max(self._last_ns, t)
+        return t
+
+    def _write(self, record: Any) -> None:
+        self._sink.submit("record", record, self._time(record.sim_time_s))
 
     def write_step(self, step: s.Step) -> None:
-        self._write(s.TOPIC_STEP, step.to_proto(), step.sim_time_s)
+        self._write(step)
 
     def write_perception(self, perception: s.Perception) -> None:
-        self._write(s.TOPIC_PERCEPTION, perception.to_proto(), perception.sim_time_s)
+        self._write(perception)
 
     def write_correction(self, correction: s.ExpertCorrection) -> None:
-        self._write(s.TOPIC_CORRECTION, correction.to_proto(), correction.sim_time_s)
+        self._write(correction)
 
     def write_fuzzy_step(self, fuzzy: s.FuzzyStep) -> None:
-        self._write(s.TOPIC_FUZZY, fuzzy.to_proto(), fuzzy.sim_time_s)
+        self._write(fuzzy)
 
     def write_frame(self, sim_time_s: float, image: np.ndarray) -> None:
         """The camera frame (uint8, (H, W) or (H, W, 3)) of the step at ``sim_time_s``."""
-        self._write(s.TOPIC_IMAGE, s.image_message(image, self.log_time_ns(sim_time_s)), sim_time_s)
+        image = s.check_image(image)
+        self._sink.frame(self._time(sim_time_s), image)
 
     def write_tip(self, sim_time_s: float, tip_px: tuple[float, float], heading_deg: float) -> None:
         """The tip pose (px, deg with y up) of the step at ``sim_time_s``."""
-        msg = s.tip_message(tip_px, heading_deg, self.log_time_ns(sim_time_s))
-        self._write(s.TOPIC_TIP, msg, sim_time_s)
+        tip = (float(tip_px[0]), float(tip_px[1]))
+        self._sink.submit("tip", self._time(sim_time_s), tip, float(heading_deg))
 
     def write_skeleton(self, sim_time_s: float, points_px: np.ndarray) -> None:
         """The catheter skeleton ((N, 2) px) of the step at ``sim_time_s``."""
-        msg = s.skeleton_message(points_px, self.log_time_ns(sim_time_s))
-        self._write(s.TOPIC_SKELETON, msg, sim_time_s)
+        points = np.asarray(points_px, dtype=np.float64)
+        if points.ndim != 2 or points.shape[1:] != (2,):
+            points = points.reshape(-1, 2)
+        # not a new view of an (N, 2) array: the perception record's same centerline is then
+        # pickled once for the writer process
+        self._sink.submit("skeleton", self._time(sim_time_s), points)
 
     def write_log(self, sim_time_s: float, text: str, level: str = "info") -> None:
-        self._write(
-            s.TOPIC_LOG, s.log_message(text, level, self.log_time_ns(sim_time_s)), sim_time_s
-        )
+        if level not in s.LOG_LEVELS:
+            raise RecordingError(f"log level {level!r} is not one of {tuple(s.LOG_LEVELS)}")
+        self._sink.submit("log", self._time(sim_time_s), str(text), level)
 
     def add_attachment(self, name: str, data: bytes, media_type: str) -> None:
         """Attach a file to the current MCAP file (at the current run-clock time)."""
-        f = self._current()
-        self._worker.submit(f.attachment, name, media_type, bytes(data), self._last_ns)
+        self._ready()
+        self._sink.submit("attachment", name, media_type, bytes(data), self._last_ns)
 
     def attach_image(self, name: str, image: np.ndarray) -> None:
         """Attach an image (e.g. an expert pose image) as PNG, named ``expert/<name>.png``."""
@@ -270,11 +288,12 @@ class Recorder:
     def end_episode(self, summary: s.EpisodeSummary) -> None:
         """Write the summary, close the chunk and flush, then start the next episode's clock.
 
-        Returns once the episode is in the file (the background thread has caught up)."""
-        self._write(s.TOPIC_SUMMARY, summary.to_proto(), summary.sim_time_s)
-        f = self._current()
-        self._worker.submit(f.flush)
-        self._worker.wait()
+        Returns once the episode is handed over to the writer process (which writes it even if
+        this process is then killed) and the previous episode is in the file; without the
+        writer process, once the episode is in the file."""
+        self._write(summary)
+        self._sink.submit("flush")
+        self._sink.checkpoint()
         # the next episode's reset comes 1 ns after anything written so far
         self._clock_ns = self._last_ns + 1
         self._episodes_in_file += 1
@@ -282,8 +301,8 @@ class Recorder:
             self._episodes_per_file is not None
             and self._episodes_in_file >= self._episodes_per_file
         ):
-            self._worker.submit(f.finish)
-            self._file = None
+            self._sink.submit("finish")
+            self._file_open = False
             self._file_index += 1
             self._episodes_in_file = 0
 
@@ -294,12 +313,12 @@ class Recorder:
             return
         self._closed = True
         try:
-            if self._file is not None:
-                self._worker.submit(self._file.finish)
-                self._file = None
-            self._worker.wait()
+            if self._file_open:
+                self._sink.submit("finish")
+                self._file_open = False
+            self._sink.wait()
         finally:
-            self._worker.stop()
+            self._sink.stop()
         if self._episodes_per_file is not None and self._overwrite:
             written = set(self.paths)
             for stale in self._root.glob("run-*.mcap"):
@@ -309,10 +328,8 @@ class Recorder:
     def abort(self) -> None:
         """Stop without a summary, as a crash would (what was flushed stays recoverable)."""
         self._closed = True
-        self._worker.stop()
-        if self._file is not None:
-            self._file.abort()
-            self._file = None
+        self._file_open = False
+        self._sink.abort()
 
     def __enter__(self) -> Recorder:
         return self

@@ -12,7 +12,16 @@ from mcap.reader import make_reader
 from cathlog.constants import ACTION_NAMES, OBS_NAMES, REWARD_TERMS
 from cathlog.record import reader
 from cathlog.record import schema as s
-from tests.record.conftest import DT_S, STEPS, correction, frame, record, step_record, summary
+from tests.record.conftest import (
+    DT_S,
+    STEPS,
+    correction,
+    frame,
+    record,
+    step_record,
+    summary,
+    write_episode,
+)
 
 
 def test_steps_read_back_as_written(recording):
@@ -132,6 +141,7 @@ def test_expert_pose_images_attach_as_png(tmp_path):
 def test_two_writes_of_the_same_episodes_decode_the_same(tmp_path):
     a = record(tmp_path / "a.mcap", episodes=2)
     b = record(tmp_path / "b.mcap", episodes=2, background=False)
+    assert a.read_bytes() == b.read_bytes()  # the writer process and this thread: same bytes
     for read in (reader.read_steps, reader.read_episodes, reader.read_perception):
         pd.testing.assert_frame_equal(read(a).drop(columns="file"), read(b).drop(columns="file"))
     for fa, fb in zip(reader.iter_frames(a), reader.iter_frames(b), strict=True):
@@ -160,3 +170,22 @@ def test_empty_tables_have_their_columns(tmp_path):
     with Recorder(tmp_path / "empty.mcap"):
         pass
     assert "episode_return" in reader.read_episodes(tmp_path / "empty.mcap").columns
+
+
+def test_frames_through_a_small_ring_and_past_it(tmp_path, monkeypatch):
+    from cathlog.record import process
+    from cathlog.record.writer import Recorder
+
+    # room for 2 frames: the ring wraps and fills; a 64x96 frame does not fit and goes by pipe
+    monkeypatch.setattr(process, "FRAME_BYTES", 2 * frame(0, 0).nbytes + 100)
+    big = np.arange(64 * 96 * 3, dtype=np.uint8).reshape(64, 96, 3)
+    with Recorder(tmp_path / "ring.mcap") as rec:
+        for e in range(3):
+            write_episode(rec, e, end=False)
+            rec.write_frame(STEPS * DT_S, big)
+            rec.end_episode(summary(e))
+    frames = list(reader.iter_frames(tmp_path / "ring.mcap"))
+    assert len(frames) == 3 * (STEPS + 2)
+    for f in frames:
+        want = big if f.image.ndim == 3 else frame(f.episode, f.step)
+        np.testing.assert_array_equal(f.image, want)

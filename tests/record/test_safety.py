@@ -3,7 +3,12 @@
 from __future__ import annotations
 
 import errno
+import functools
 import hashlib
+import os
+import resource
+import signal
+import subprocess
 
 import pytest
 from mcap.writer import Writer as McapWriter
@@ -11,6 +16,7 @@ from mcap.writer import Writer as McapWriter
 from cathlog.errors import RecordingError
 from cathlog.record import reader, sink
 from cathlog.record import schema as s
+from cathlog.record.recover import recover
 from cathlog.record.writer import Recorder
 from tests.record.conftest import record, write_episode
 
@@ -71,8 +77,16 @@ class _FullDisk:
         return getattr(self._inner, name)
 
 
-@pytest.mark.parametrize("background", [True, False])
-def test_full_disk_is_a_recording_error_naming_the_file(tmp_path, monkeypatch, background):
+def _fill_the_disk(rec: Recorder, path) -> None:
+    with pytest.raises(RecordingError, match=rf"cannot write recording {path}: .*recover"):
+        for e in range(20):
+            write_episode(rec, e)
+    with pytest.raises(RecordingError, match=r"recover"):  # and it stays failed
+        rec.close()
+    rec.close()  # a second close is quiet
+
+
+def test_full_disk_is_a_recording_error_naming_the_file(tmp_path, monkeypatch):
     real_init = McapWriter.__init__
 
     def init(self, stream, *args, **kwargs):
@@ -80,13 +94,35 @@ def test_full_disk_is_a_recording_error_naming_the_file(tmp_path, monkeypatch, b
 
     monkeypatch.setattr(sink, "McapWriter", type("W", (McapWriter,), {"__init__": init}))
     path = tmp_path / "full.mcap"
-    rec = Recorder(path, background=background)
-    with pytest.raises(RecordingError, match=rf"cannot write recording {path}: No space.*recover"):
-        for e in range(20):
+    _fill_the_disk(Recorder(path, background=False), path)
+
+
+def test_write_error_in_the_writer_process_reaches_the_caller(tmp_path, monkeypatch):
+    # the writer process starts with a 20 kB file size limit: its writes fail with EFBIG
+    hard = resource.getrlimit(resource.RLIMIT_FSIZE)[1]
+
+    def limited():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (20_000, hard))
+
+    popen = functools.partial(subprocess.Popen, preexec_fn=limited)
+    monkeypatch.setattr(subprocess, "Popen", popen)
+    path = tmp_path / "full.mcap"
+    _fill_the_disk(Recorder(path), path)
+    assert 0 < path.stat().st_size <= 20_000
+
+
+def test_a_writer_process_that_dies_is_a_recording_error(tmp_path):
+    path = tmp_path / "run.mcap"
+    rec = Recorder(path)
+    write_episode(rec, 0)
+    write_episode(rec, 1)  # returns once episode 0 is in the file
+    os.kill(rec._sink.pid, signal.SIGKILL)
+    with pytest.raises(RecordingError, match=rf"writer process of recording {path} exited.*recov"):
+        for e in range(1, 20):
             write_episode(rec, e)
-    with pytest.raises(RecordingError, match=r"recover"):  # and it stays failed
+    with pytest.raises(RecordingError, match=r"exited"):
         rec.close()
-    rec.close()  # a second close is quiet
+    assert recover(path).episodes_kept in (1, 2)
 
 
 def test_close_twice_and_write_after_close(tmp_path):

@@ -43,6 +43,13 @@ def test_image_message_round_trips(shape):
     np.testing.assert_array_equal(s.image_from_message(msg), image)
 
 
+@pytest.mark.parametrize("shape", [(720, 960), (6, 8, 3), (1, 1), (0, 4)])
+def test_image_bytes_are_the_serialised_image_message(shape):
+    image = np.random.default_rng(0).integers(0, 256, shape, dtype=np.uint8)
+    for t in (0, 5, 10**15 + 7):
+        assert s.image_bytes(image, t) == s.image_message(image, t).SerializeToString()
+
+
 def test_image_message_refuses_float_frames():
     with pytest.raises(RecordingError, match=r"float64.*uint8"):
         s.image_message(np.zeros((4, 4)), 0)

@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import textwrap
+import time
 
 import numpy as np
 import pytest
@@ -91,6 +92,7 @@ CHILD = textwrap.dedent(
     from cathlog.record.writer import Recorder
     from cathlog.sim.env import BifurcationNavEnv
     rec = Recorder(sys.argv[1], seed=0, compression="none")
+    print("writer", rec._sink.pid, flush=True)
     env = RecordEpisodes(BifurcationNavEnv(), rec)
     rng = np.random.default_rng(0)
     for i in range(100000):
@@ -104,6 +106,15 @@ CHILD = textwrap.dedent(
 )
 
 
+def _alive(pid: int) -> bool:
+    """Whether ``pid`` runs (a zombie, ended but not yet reaped, does not)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] not in ("Z", "X")
+    except FileNotFoundError:
+        return False
+
+
 @pytest.mark.slow
 def test_sigkilled_recording_recovers_its_complete_episodes(tmp_path):
     path = tmp_path / "run.mcap"
@@ -114,11 +125,17 @@ def test_sigkilled_recording_recovers_its_complete_episodes(tmp_path):
         env={**os.environ, "PYTHONPATH": os.getcwd()},
     )
     try:
+        writer = int(child.stdout.readline().split()[1])
         for _ in range(3):
             assert child.stdout.readline().startswith("episode"), "the child died early"
     finally:
         child.send_signal(signal.SIGKILL)
         child.wait(timeout=30)
+    # the writer process writes what it was handed, closes the file and ends with its parent
+    deadline = time.monotonic() + 30
+    while _alive(writer):
+        assert time.monotonic() < deadline, "the writer process outlived its parent"
+        time.sleep(0.05)
     with pytest.raises(reader.RecordingError, match="cathlog recover"):
         reader.read_episodes(path)
     report = recover(path)
