@@ -1,15 +1,23 @@
-"""``cathlog demo``: the default job on the default phantom.
+"""``cathlog demo``: the default job on the default phantom, end to end as far as it goes.
 
-Runs episodes of the scripted heuristic in the default phantom, prints each outcome and the
-success rate, and writes what the camera saw in the first episode as PNG frames (one per step,
-with the target marked) plus a contact sheet, under ``recordings/demo/`` unless ``--out``
-says otherwise. As the pipeline grows, the demo runs more of it.
+1. Records episodes of the expert demonstrator (push forward between junctions; at each
+   junction the oracle expert's pose image, Algorithm 1's fuzzy correction loop; observations
+   and poses from the camera frames) in the default phantom to ``OUT/run.mcap``, frames every
+   step, as ``cathlog record --policy expert`` does.
+2. Reads the recording back and prints the outcome of each episode, the success rate and the
+   corrections' final errors at the bifurcations.
+3. Writes the first episode's frames from the recording as PNG (tip and target marked) and a
+   contact sheet.
+
+Everything lands under ``recordings/demo/`` unless ``--out`` says otherwise; a rerun replaces
+the demo's own files.
 """
 
 from __future__ import annotations
 
 import argparse
-from dataclasses import dataclass
+import json
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import cv2
@@ -21,8 +29,8 @@ from cathlog.errors import ConfigError
 
 @dataclass(frozen=True)
 class DemoConfig:
-    out: Path = Path("recordings/demo")  # where frames and the summary go
-    episodes: int = 10  # heuristic episodes to run
+    out: Path = Path("recordings/demo")  # where the recording, frames and summary go
+    episodes: int = 10  # demonstrator episodes to record
     phantom: str = K.DEFAULT_PHANTOM
     seed: int = 0
 
@@ -33,71 +41,106 @@ class DemoConfig:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     d = DemoConfig()
-    parser.add_argument(
-        "--out", type=Path, default=d.out, help="output folder (default: %(default)s)"
-    )
-    parser.add_argument(
-        "--episodes", type=int, default=d.episodes, help="episodes (default: %(default)s)"
-    )
-    parser.add_argument("--phantom", default=d.phantom, help="phantom (default: %(default)s)")
-    parser.add_argument("--seed", type=int, default=d.seed, help="base seed (default: %(default)s)")
+    parser.add_argument("--out", type=Path, default=d.out, help="output folder (%(default)s)")
+    parser.add_argument("--episodes", type=int, default=d.episodes, help="episodes (%(default)s)")
+    parser.add_argument("--phantom", default=d.phantom, help="phantom (%(default)s)")
+    parser.add_argument("--seed", type=int, default=d.seed, help="base seed (%(default)s)")
 
 
 def main(args: argparse.Namespace) -> int:
-    from cathlog.control.rollout import make_policy, run_episode, summarize
-    from cathlog.sim.env import BifurcationNavEnv
-
     config = DemoConfig(args.out, args.episodes, args.phantom, args.seed)
-    frames_dir = config.out / "frames"
     try:
-        frames_dir.mkdir(parents=True, exist_ok=True)
+        (config.out / "frames").mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise ConfigError(f"--out {config.out}: cannot create the folder ({err})") from err
-    env = BifurcationNavEnv(phantom=config.phantom)
-    policy = make_policy("heuristic", env)
-    print(f"cathlog demo: {config.episodes} heuristic episodes in phantom {env.phantom.name!r}")
-    shots: list[np.ndarray] = []
-
-    def keep_frame(_info: dict) -> None:
-        shots.append(annotate(env))
-
-    results = []
-    for i in range(config.episodes):
-        first = i == 0
-        if first:
-            env.reset(seed=config.seed)
-            shots.append(annotate(env))
-        r = run_episode(env, policy, i, config.seed + i, keep_frame if first else None)
-        results.append(r)
-        outcome = "success" if r.success else f"failed ({r.failure})"
-        print(f"  episode {i:3d}: {outcome:20s} {r.steps:2d} steps, {r.sim_time_s:5.1f} s sim time")
-    for k, shot in enumerate(shots):
-        cv2.imwrite(str(frames_dir / f"episode000-step{k:02d}.png"), shot)
-    sheet = contact_sheet(shots)
-    cv2.imwrite(str(config.out / "episode000-sheet.png"), sheet)
-    s = summarize(results)
-    print(
-        f"success rate {s['success_rate']:.0%} ({s['successes']}/{s['episodes']}), "
-        f"mean steps {s['mean_steps']:.2f}; {len(shots)} frames of episode 0 in {frames_dir}, "
-        f"contact sheet {config.out / 'episode000-sheet.png'}"
-    )
+    print(f"cathlog demo: {config.episodes} expert-demonstrator episodes in {config.phantom!r}")
+    path = record(config)
+    report(config, path)
     return 0
 
 
-def annotate(env) -> np.ndarray:
-    """The current camera frame in colour with the target circle and the step number."""
-    frame = env.frame()
-    img = cv2.cvtColor(frame.image, cv2.COLOR_GRAY2BGR)
-    target = env.camera.to_px(env.phantom.target_point)
-    radius = env.phantom.target.tolerance_mm / env.camera.spec.mm_per_px
-    cv2.circle(
-        img, (round(target[0]), round(target[1])), round(radius), (0, 160, 0), 2, cv2.LINE_AA
+def record(config: DemoConfig) -> Path:
+    """Step 1: the demonstrator's episodes to ``OUT/run.mcap``."""
+    from tqdm import tqdm
+
+    from cathlog.control.demonstrator import make_demonstrator
+    from cathlog.control.rollout import run_episode
+    from cathlog.record.cli import phantom_file
+    from cathlog.record.wrapper import RecordEpisodes
+    from cathlog.record.writer import Recorder
+    from cathlog.sim.env import BifurcationNavEnv
+
+    env = BifurcationNavEnv(phantom=config.phantom)
+    expert_env, policy = make_demonstrator(env)
+    path = config.out / "run.mcap"
+    full = {"demo": {k: str(v) for k, v in asdict(config).items()}, "env": asdict(env.config)}
+    with Recorder(
+        path,
+        config=full,
+        seed=config.seed,
+        phantom=phantom_file(env.phantom.path),
+        overwrite=True,
+        compression="none",
+    ) as recorder:
+        recorded = RecordEpisodes(expert_env, recorder, frame_every=1)
+        for i in tqdm(range(config.episodes), desc="record", unit="ep"):
+            run_episode(recorded, policy, i, config.seed + i)
+    (config.out / "demo-config.json").write_text(json.dumps(full, indent=2, default=str) + "\n")
+    return path
+
+
+def report(config: DemoConfig, path: Path) -> None:
+    """Steps 2 and 3, from the recording alone."""
+    from cathlog.record import reader
+
+    episodes = reader.read_episodes(path)
+    corrections = reader.read_corrections(path)
+    for row in episodes.itertuples():
+        outcome = "success" if row.success else f"failed ({row.failure})"
+        print(
+            f"  episode {row.episode:3d}: {outcome:20s} {row.length:2d} steps, "
+            f"{row.sim_time_s:5.1f} s sim time, {row.corrections} corrections"
+        )
+    rate = episodes["success"].mean()
+    print(
+        f"success rate {rate:.0%} ({int(episodes['success'].sum())}/{len(episodes)}), "
+        f"mean steps {episodes['length'].mean():.2f}, mean sim time "
+        f"{episodes['sim_time_s'].mean():.1f} s"
     )
-    tip = frame.tip_px
-    cv2.circle(img, (round(tip[0]), round(tip[1])), 6, (0, 0, 220), 2, cv2.LINE_AA)
-    label = f"step {env._steps}  t={env.sim_time_s:.1f}s  {frame.vessel}"
-    cv2.putText(img, label, (12, 30), cv2.FONT_HERSHEY_SIMPLEX, 0.8, (20, 20, 20), 2, cv2.LINE_AA)
-    return img
+    if len(corrections):
+        print(
+            f"{len(corrections)} corrections, {corrections['success'].mean():.0%} converged in "
+            f"{corrections['iterations'].median():.0f} iterations (median); final error at the "
+            f"bifurcations |e_trans| {corrections['e_trans_final_mm'].abs().median():.2f} mm, "
+            f"|e_rot| {corrections['e_rot_final_deg'].abs().median():.2f} deg (medians)"
+        )
+    shots = frames_of_episode(path, 0)
+    for k, shot in enumerate(shots):
+        cv2.imwrite(str(config.out / "frames" / f"episode000-step{k:02d}.png"), shot)
+    cv2.imwrite(str(config.out / "episode000-sheet.png"), contact_sheet(shots))
+    print(
+        f"recording {path} ({path.stat().st_size / 1e6:.1f} MB); {len(shots)} frames of episode "
+        f"0 in {config.out / 'frames'}, contact sheet {config.out / 'episode000-sheet.png'}"
+    )
+
+
+def frames_of_episode(path: Path, episode: int) -> list[np.ndarray]:
+    """The recorded frames of one episode in colour, the perceived tip and the step marked."""
+    from cathlog.record import reader
+
+    steps = reader.read_perception(path)
+    steps = steps[steps["episode"] == episode].set_index("step")
+    shots = []
+    for frame in reader.iter_frames(path, episode=episode):
+        img = cv2.cvtColor(frame.image, cv2.COLOR_GRAY2BGR)
+        if frame.step in steps.index:
+            row = steps.loc[frame.step]
+            tip = (round(row["perceived.tip_x_px"]), round(row["perceived.tip_y_px"]))
+            cv2.circle(img, tip, 7, (0, 0, 220), 2, cv2.LINE_AA)
+        label = f"episode {episode} step {frame.step}  t={frame.sim_time_s:.1f}s"
+        cv2.putText(img, label, (12, 30), cv2.FONT_HERSHEY_SIMPLEX, 0.8, (20, 20, 20), 2)
+        shots.append(img)
+    return shots
 
 
 def contact_sheet(images: list[np.ndarray], columns: int = 4, width: int = 320) -> np.ndarray:

@@ -20,13 +20,15 @@ from cathlog import constants as K
 from cathlog.control.rollout import POLICIES
 from cathlog.errors import ConfigError
 
+EXPERTS = ("oracle", "human")
 RUN_FILE = "run.mcap"
 CONFIG_FILE = "record-config.json"
 
 
 @dataclass(frozen=True)
 class RecordConfig:
-    policy: str = "heuristic"  # heuristic | random
+    policy: str = "heuristic"  # heuristic | random | expert | PATH.zip
+    expert: str = "oracle"  # with --policy expert: who designates the poses (oracle | human)
     episodes: int = 10  # how many episodes to record
     phantom: str = K.DEFAULT_PHANTOM  # built-in name or path to a cathlog.phantom/1 file
     seed: int = 0  # episode i is reset with seed + i
@@ -37,11 +39,13 @@ class RecordConfig:
     compression: str = "auto"  # auto (none with frames, zstd without) | none | zstd | lz4
 
     def __post_init__(self) -> None:
-        if self.policy not in POLICIES and not self.policy.endswith(".zip"):
+        if self.policy not in (*POLICIES, "expert") and not self.policy.endswith(".zip"):
             raise ConfigError(
-                f"--policy must be one of {', '.join(POLICIES)} or the path of a "
+                f"--policy must be one of {', '.join(POLICIES)}, expert or the path of a "
                 f"stable-baselines3 .zip checkpoint, got {self.policy!r}"
             )
+        if self.expert not in EXPERTS:
+            raise ConfigError(f"--expert must be one of {', '.join(EXPERTS)}, got {self.expert!r}")
         if self.episodes < 1:
             raise ConfigError(f"--episodes must be >= 1, got {self.episodes}")
         if self.frame_every < 0:
@@ -73,7 +77,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--policy",
         default=d.policy,
-        help=f"{' | '.join(POLICIES)} | PATH.zip (a stable-baselines3 checkpoint)",
+        help=f"{' | '.join(POLICIES)} | expert (the demonstrator with expert corrections at "
+        "junctions) | PATH.zip (a stable-baselines3 checkpoint)",
+    )
+    parser.add_argument(
+        "--expert",
+        default=d.expert,
+        choices=EXPERTS,
+        help="with --policy expert: the scripted oracle, or a person at the terminal (human)",
     )
     parser.add_argument("--episodes", type=int, default=d.episodes, help="episodes to record")
     parser.add_argument("--phantom", default=d.phantom, help="built-in name or JSON path")
@@ -91,7 +102,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def _phantom_file(phantom_path: str) -> Path | None:
+def phantom_file(phantom_path: str) -> Path | None:
     """The file a loaded phantom came from (built-ins live beside cathlog.sim)."""
     if phantom_path.startswith("builtin:"):
         import cathlog.sim
@@ -105,7 +116,7 @@ def run(config: RecordConfig, progress: bool = True) -> dict[str, object]:
     """Record ``config.episodes`` episodes; returns the one-line summary's numbers."""
     from tqdm import tqdm
 
-    from cathlog.control.rollout import make_policy
+    from cathlog.control.rollout import run_episode
     from cathlog.record.wrapper import RecordEpisodes
     from cathlog.record.writer import Recorder
     from cathlog.sim.env import BifurcationNavEnv
@@ -119,24 +130,22 @@ def run(config: RecordConfig, progress: bool = True) -> dict[str, object]:
         path,
         config=full_config,
         seed=config.seed,
-        phantom=_phantom_file(env.phantom.path),
+        phantom=phantom_file(env.phantom.path),
         overwrite=config.overwrite,
         episodes_per_file=split,
         compression=config.chunk_compression,
     )
     successes = 0
     with recorder:
-        wrapped = RecordEpisodes(env, recorder, frame_every=config.frame_every)
-        policy = make_policy(config.policy, wrapped, config.seed)
-        bar = tqdm(range(config.episodes), desc="record", unit="ep", disable=not progress)
+        acting, policy = _acting(config, env, out)
+        # recorded outside any expert wrapper: the step records the policy's proposal and
+        # what was executed instead
+        wrapped = RecordEpisodes(acting, recorder, frame_every=config.frame_every)
+        quiet = not progress or (config.expert == "human" and config.policy == "expert")
+        bar = tqdm(range(config.episodes), desc="record", unit="ep", disable=quiet)
         for i in bar:
-            obs, _ = wrapped.reset(seed=config.seed + i)
-            policy.reset()
-            done = False
-            while not done:
-                obs, _, terminated, truncated, info = wrapped.step(policy.act(obs))
-                done = terminated or truncated
-            successes += bool(info[K.INFO_IS_SUCCESS])
+            result = run_episode(wrapped, policy, i, config.seed + i)
+            successes += result.success
             bar.set_postfix(success=f"{successes}/{i + 1}")
     (out / CONFIG_FILE).write_text(json.dumps(full_config, indent=2, default=str) + "\n")
     size = sum(p.stat().st_size for p in recorder.paths)
@@ -148,9 +157,29 @@ def run(config: RecordConfig, progress: bool = True) -> dict[str, object]:
     }
 
 
+def _acting(config: RecordConfig, env, out: Path):
+    """(env the policy acts in, policy): the expert demonstrator wraps the env in the
+    expert-in-the-loop corrections; the other policies act on the env itself."""
+    from cathlog.control.rollout import make_policy
+
+    if config.policy != "expert":
+        return env, make_policy(config.policy, env, config.seed)
+    from cathlog.control.demonstrator import make_demonstrator
+
+    expert = None
+    if config.expert == "human":
+        import sys
+
+        from cathlog.control.human import HumanExpert
+
+        expert = HumanExpert(input=sys.stdin, output=sys.stdout, image_dir=out / "human")
+    return make_demonstrator(env, expert=expert)
+
+
 def main(args: argparse.Namespace) -> int:
     config = RecordConfig(
         policy=args.policy,
+        expert=args.expert,
         episodes=args.episodes,
         phantom=args.phantom,
         seed=args.seed,

@@ -19,6 +19,7 @@ import numpy as np
 
 from cathlog import constants as K
 from cathlog.record import schema as s
+from cathlog.record.corrections import bifurcation_error, correction_records
 from cathlog.record.writer import Recorder
 
 INFO_EXECUTED_ACTION = K.INFO_EXECUTED_ACTION
@@ -75,6 +76,7 @@ class RecordEpisodes(gym.Wrapper):
         self._return = 0.0
         self._interventions = 0
         self._corrections = 0
+        self._bifurcation_errors: list[s.BifurcationError] = []
         self._in_episode = False
 
     # --- Gymnasium API ---------------------------------------------------------------------
@@ -83,6 +85,7 @@ class RecordEpisodes(gym.Wrapper):
         self.episode += 1
         self._seed, self._obs, self._info = seed, obs, info
         self._step, self._return, self._interventions, self._corrections = 0, 0.0, 0, 0
+        self._bifurcation_errors: list[s.BifurcationError] = []
         self._in_episode = True
         self._record_state(obs, info)
         return obs, info
@@ -114,7 +117,23 @@ class RecordEpisodes(gym.Wrapper):
     ) -> None:
         prev = self._info
         is_intervention = bool(info.get(K.INFO_IS_INTERVENTION, False))
-        for record in info.get(INFO_RECORDS, ()):
+        records = list(info.get(INFO_RECORDS, ()))
+        if K.INFO_CORRECTION in info:  # an expert correction ran inside this step
+            raw = info[K.INFO_CORRECTION]
+            correction, fuzzy = correction_records(
+                raw,
+                episode=self.episode,
+                step=self._step,
+                sim_time_s=float(prev.get(K.INFO_SIM_TIME_S, 0.0)),
+                policy_action=policy_action,
+            )
+            records += [correction, *fuzzy]
+            self._bifurcation_errors.append(bifurcation_error(raw))
+            image = info.get(K.INFO_EXPERT_IMAGE)
+            if image is not None:
+                name = f"episode{self.episode:05d}-step{self._step:02d}-{correction.bifurcation}"
+                self.recorder.attach_image(name.replace("@", "-at-"), np.asarray(image))
+        for record in records:
             if isinstance(record, s.ExpertCorrection):
                 self._corrections += 1
                 self.recorder.write_correction(record)
@@ -192,6 +211,7 @@ class RecordEpisodes(gym.Wrapper):
                 failure=str(info.get(K.INFO_FAILURE, "")),
                 interventions=self._interventions,
                 corrections=self._corrections,
+                bifurcation_errors=tuple(self._bifurcation_errors),
                 seed=self._seed or 0,
                 has_seed=self._seed is not None,
                 final_observation=_floats(obs),
