@@ -11,36 +11,9 @@ import argparse
 import time
 
 import numpy as np
-import skfuzzy as fuzz
-from skfuzzy import control as ctrl
 
-from cathlog.control import SET_NAMES, FuzzyController
-
-
-def skfuzzy_simulation(controller: FuzzyController) -> ctrl.ControlSystemSimulation:
-    """The controller's sets and rules built with scikit-fuzzy's control API."""
-    cfg = controller.config
-    # Input universes end at the outermost centres, so scikit-fuzzy saturates as cathlog does.
-    trans = ctrl.Antecedent(np.linspace(-2.0, 2.0, 401), "e_trans")
-    rot = ctrl.Antecedent(np.linspace(-60.0, 60.0, 481), "e_rot")
-    out_trans = ctrl.Consequent(controller.out_trans_universe_mm, "translation")
-    out_rot = ctrl.Consequent(controller.out_rot_universe_deg, "rotation")
-    variables = (
-        (trans, cfg.trans_centers_cm, cfg.trans_half_width_cm),
-        (rot, cfg.rot_centers_deg, cfg.rot_half_width_deg),
-        (out_trans, cfg.out_trans_centers_mm, cfg.out_trans_half_width_mm),
-        (out_rot, cfg.out_rot_centers_deg, cfg.out_rot_half_width_deg),
-    )
-    for variable, centers, w in variables:
-        for name, c in zip(SET_NAMES, centers, strict=True):
-            variable[name] = fuzz.trimf(variable.universe, [c - w, c, c + w])
-    rules = [
-        ctrl.Rule(trans[t] & rot[r], (out_trans[out_t], out_rot[out_r]))
-        for t, r, out_t, out_r in cfg.rules
-    ]
-    # Defaults (cache=True): it is faster than cache=False here, and every timed input pair is
-    # new, so nothing is served from the cache.
-    return ctrl.ControlSystemSimulation(ctrl.ControlSystem(rules))
+from cathlog.control import FuzzyController
+from cathlog.control.fuzzy import skfuzzy_simulation
 
 
 def time_ours(controller, e_trans, e_rot, repeats: int) -> tuple[float, np.ndarray]:

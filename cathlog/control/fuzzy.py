@@ -408,3 +408,34 @@ def _centroid_weights(universe: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     moment_w[..., :-1] += 0.5 * x0 * dx + dx**2 / 6.0
     moment_w[..., 1:] += 0.5 * x0 * dx + dx**2 / 3.0
     return area_w, moment_w
+
+
+def skfuzzy_simulation(controller: FuzzyController):
+    """The controller's sets and rules built with scikit-fuzzy's control API, the reference
+    the tests and ``benchmarks/bench_fuzzy.py`` compare against (needs the dev extra's
+    scikit-fuzzy; imported here only)."""
+    import skfuzzy as fuzz
+    from skfuzzy import control as ctrl
+
+    cfg = controller.config
+    # Input universes end at the outermost centres, so scikit-fuzzy saturates as cathlog does.
+    trans = ctrl.Antecedent(np.linspace(-2.0, 2.0, 401), "e_trans")
+    rot = ctrl.Antecedent(np.linspace(-60.0, 60.0, 481), "e_rot")
+    out_trans = ctrl.Consequent(controller.out_trans_universe_mm, "translation")
+    out_rot = ctrl.Consequent(controller.out_rot_universe_deg, "rotation")
+    variables = (
+        (trans, cfg.trans_centers_cm, cfg.trans_half_width_cm),
+        (rot, cfg.rot_centers_deg, cfg.rot_half_width_deg),
+        (out_trans, cfg.out_trans_centers_mm, cfg.out_trans_half_width_mm),
+        (out_rot, cfg.out_rot_centers_deg, cfg.out_rot_half_width_deg),
+    )
+    for variable, centers, w in variables:
+        for name, c in zip(SET_NAMES, centers, strict=True):
+            variable[name] = fuzz.trimf(variable.universe, [c - w, c, c + w])
+    rules = [
+        ctrl.Rule(trans[t] & rot[r], (out_trans[out_t], out_rot[out_r]))
+        for t, r, out_t, out_r in cfg.rules
+    ]
+    # Defaults (cache=True): it is faster than cache=False here, and every timed input pair is
+    # new, so nothing is served from the cache.
+    return ctrl.ControlSystemSimulation(ctrl.ControlSystem(rules))

@@ -13,6 +13,7 @@ U-Net with the same signature.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -157,6 +158,26 @@ def keep_catheter_component(
     return labels == best + 1
 
 
+def segment_in(
+    frame: np.ndarray,
+    roi: Roi | None,
+    segment_crop: Callable[[np.ndarray], np.ndarray],
+    *,
+    min_side_px: int,
+) -> np.ndarray:
+    """The (H, W) bool mask of ``segment_crop`` applied inside ``roi`` (the whole frame when
+    None), False elsewhere; an unusable frame or a crop thinner than ``min_side_px`` gives an
+    empty mask. What every segmenter shares around its own per-crop work."""
+    if check_frame(frame):
+        return np.zeros(getattr(frame, "shape", (0, 0)), bool)
+    roi = roi or full_roi(frame.shape)
+    out = np.zeros(frame.shape, bool)
+    crop = frame[roi.slices]
+    if min(crop.shape) >= min_side_px:
+        out[roi.slices] = segment_crop(crop)
+    return out
+
+
 @dataclass(frozen=True)
 class ThresholdSegmenter:
     """Classical segmenter: dark-object threshold relative to the local background.
@@ -201,15 +222,7 @@ class ThresholdSegmenter:
 
     def __call__(self, frame: np.ndarray, roi: Roi | None = None) -> np.ndarray:
         """Segment ``frame`` (H, W) uint8 (inside ``roi`` if given) into an (H, W) bool mask."""
-        if check_frame(frame):
-            return np.zeros(getattr(frame, "shape", (0, 0)), bool)
-        roi = roi or full_roi(frame.shape)
-        out = np.zeros(frame.shape, bool)
-        crop = frame[roi.slices]
-        if min(crop.shape) < 3:
-            return out
-        out[roi.slices] = self.segment_crop(crop)
-        return out
+        return segment_in(frame, roi, self.segment_crop, min_side_px=3)
 
     def segment_crop(self, crop: np.ndarray) -> np.ndarray:
         """The mask of an (h, w) uint8 image region, (h, w) bool."""

@@ -20,7 +20,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from cathlog.errors import CheckpointError, ConfigError
-from cathlog.vision.segment import Roi, check_frame, full_roi, keep_catheter_component
+from cathlog.vision.segment import Roi, keep_catheter_component, segment_in
 
 CHECKPOINT_FORMAT = "cathlog.unet/1"
 
@@ -456,15 +456,10 @@ class UNetSegmenter:
 
     def __call__(self, frame: np.ndarray, roi: Roi | None = None) -> np.ndarray:
         """Segment ``frame`` (H, W) uint8 (inside ``roi`` if given) into an (H, W) bool mask."""
-        if check_frame(frame):
-            return np.zeros(getattr(frame, "shape", (0, 0)), bool)
-        roi = roi or full_roi(frame.shape)
-        out = np.zeros(frame.shape, bool)
-        crop = frame[roi.slices]
-        if min(crop.shape) < 2:
-            return out
+        return segment_in(frame, roi, self._segment_crop, min_side_px=2)
+
+    def _segment_crop(self, crop: np.ndarray) -> np.ndarray:
         binary = predict_proba(self.model, crop) > self.threshold
         if self.keep_largest:
             binary = keep_catheter_component(binary.astype(np.uint8), min_area_px=self.min_area_px)
-        out[roi.slices] = binary
-        return out
+        return binary

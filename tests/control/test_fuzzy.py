@@ -19,6 +19,7 @@ from cathlog.control import (
     centroid,
     px_to_cm,
 )
+from cathlog.control.fuzzy import skfuzzy_simulation
 from cathlog.errors import CathlogError, ConfigError
 
 NL, NS, Z, PS, PL = range(5)
@@ -209,29 +210,8 @@ def test_pixel_mappings():
 
 def _skfuzzy_simulation(controller: FuzzyController):
     """The same sets and rules built with scikit-fuzzy's control API."""
-    fuzz = pytest.importorskip("skfuzzy")
-    from skfuzzy import control as ctrl
-
-    cfg = controller.config
-    # Input universes end at the outermost centres, so scikit-fuzzy saturates as we do.
-    trans = ctrl.Antecedent(np.linspace(-2.0, 2.0, 401), "e_trans")
-    rot = ctrl.Antecedent(np.linspace(-60.0, 60.0, 481), "e_rot")
-    out_trans = ctrl.Consequent(controller.out_trans_universe_mm, "translation")
-    out_rot = ctrl.Consequent(controller.out_rot_universe_deg, "rotation")
-    variables = (
-        (trans, cfg.trans_centers_cm, cfg.trans_half_width_cm),
-        (rot, cfg.rot_centers_deg, cfg.rot_half_width_deg),
-        (out_trans, cfg.out_trans_centers_mm, cfg.out_trans_half_width_mm),
-        (out_rot, cfg.out_rot_centers_deg, cfg.out_rot_half_width_deg),
-    )
-    for variable, centers, w in variables:
-        for name, c in zip(SET_NAMES, centers, strict=True):
-            variable[name] = fuzz.trimf(variable.universe, [c - w, c, c + w])
-    rules = [
-        ctrl.Rule(trans[t] & rot[r], (out_trans[out_t], out_rot[out_r]))
-        for t, r, out_t, out_r in cfg.rules
-    ]
-    return ctrl.ControlSystemSimulation(ctrl.ControlSystem(rules))
+    pytest.importorskip("skfuzzy")
+    return skfuzzy_simulation(controller)
 
 
 def test_agrees_with_scikit_fuzzy_on_a_grid(controller):
