@@ -279,6 +279,26 @@ class ReplayExpert(Expert):
     def __len__(self) -> int:
         return len(self._targets)
 
+    @classmethod
+    def from_recording(cls, paths, *, fallback: Expert | None = None) -> ReplayExpert:
+        """The corrections of one or more MCAP recordings (``cathlog record --policy
+        expert``), played back by episode and junction."""
+        from cathlog.record.reader import read_corrections
+
+        rows = read_corrections(paths)
+        records = [
+            {
+                "episode": int(r["episode"]),
+                "junction": r["bifurcation"],
+                "d_target_px": r["target.bend_offset_px"],
+                "p_target_px": [r["target.tip_x_px"], r["target.tip_y_px"]],
+                "daughter": r.get("daughter", ""),
+                "push_mm": r.get("push_mm", 0.0),
+            }
+            for r in rows.to_dict("records")
+        ]
+        return cls(records, fallback=fallback)
+
     def reset(self, episode: int) -> None:
         self.episode = episode
         if self.fallback is not None:

@@ -57,6 +57,9 @@ def correction_records(
         success=bool(summary["success"]),
         outcome=str(summary["reason"]),
         policy_action=tuple(float(v) for v in policy_action),
+        daughter=str(record.get("target", {}).get("daughter", "")),
+        push_mm=float(record.get("target", {}).get("push_mm", 0.0)),
+        expert=str(record.get("target", {}).get("source", "")),
     )
     fuzzy_steps = []
     for it in iterations:

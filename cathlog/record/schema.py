@@ -192,6 +192,9 @@ _PROTO_SPEC: dict[str, tuple[tuple[int, str, str, bool], ...]] = {
         (13, "success", "bool", False),
         (14, "outcome", "string", False),
         (15, "policy_action", "float", True),
+        (16, "daughter", "string", False),
+        (17, "push_mm", "double", False),
+        (18, "expert", "string", False),
     ),
     "FuzzyStep": (
         (1, "episode", "uint32", False),
@@ -470,6 +473,9 @@ class ExpertCorrection(_Record):
     success: bool
     outcome: str = ""  # e.g. "converged", "max_iterations", "perception_failed"
     policy_action: tuple[float, ...] = ()
+    daughter: str = ""  # the vessel the expert's pose enters
+    push_mm: float = 0.0  # the push past the pose the expert asked for, mm
+    expert: str = ""  # who designated the pose (oracle, human, replay)
 
 
 @dataclass(frozen=True)

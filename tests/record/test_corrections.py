@@ -60,3 +60,26 @@ def test_cathlog_record_policy_expert(tmp_path, capsys):
     # an existing recording is never overwritten without --overwrite
     assert main([*argv, "--out", str(out)]) == 2
     assert "--overwrite" in capsys.readouterr().err
+
+
+def test_recorded_corrections_replay_the_same_targets(tmp_path):
+    from cathlog.control.expert import ReplayExpert
+
+    def episode(expert=None):
+        env = BifurcationNavEnv(
+            camera=CameraConfig(width_px=192, height_px=144), obs_mode="privileged"
+        )
+        acting, policy = make_demonstrator(env, expert=expert, pose_source="truth")
+        path = tmp_path / f"run-{expert is None}.mcap"
+        with Recorder(path) as recorder:
+            result = run_episode(RecordEpisodes(acting, recorder, frame_every=0), policy, 0, 4)
+        return result, reader.read_corrections(path)
+
+    original, recorded = episode()
+    replay = ReplayExpert.from_recording(tmp_path / "run-True.mcap")
+    assert len(replay) == len(recorded) >= 2
+    replayed, again = episode(replay)
+    assert replayed.success == original.success
+    assert list(again["expert"]) == ["replay"] * len(again)
+    cols = ["bifurcation", "target.bend_offset_px", "target.tip_x_px", "daughter", "push_mm"]
+    assert again[cols].to_dict("records") == recorded[cols].to_dict("records")
