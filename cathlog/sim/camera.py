@@ -180,10 +180,8 @@ class Camera:
         lut = np.clip(np.arange(256, dtype=np.float32) * gain + offset, 0, 255).astype(np.uint8)
         img = cv2.LUT(img, lut)
         tip_px = self.to_px(pose.tip)
-        direction = _unit2(pose.direction[:2])
-        shaft = _unit2(pose.shaft_tangent[:2])
-        rel = (pose.tip - pose.bend_point)[:2]
-        offset_px = float(shaft[0] * rel[1] - shaft[1] * rel[0]) / spec.mm_per_px
+        direction, shaft, offset_mm = pose.in_image()
+        offset_px = offset_mm / spec.mm_per_px
         return Frame(
             image=img,
             catheter_mask=mask.astype(bool),
@@ -199,8 +197,3 @@ class Camera:
 
 def _fixed(p: np.ndarray) -> tuple[int, int]:
     return round(float(p[0]) * (1 << _SHIFT)), round(float(p[1]) * (1 << _SHIFT))
-
-
-def _unit2(v: np.ndarray) -> np.ndarray:
-    n = float(np.hypot(v[0], v[1]))
-    return np.array([1.0, 0.0]) if n < 1e-9 else np.array([v[0] / n, v[1] / n])

@@ -109,6 +109,20 @@ class TipPose:
     arc: float  # mm, arc of the tip on that vessel
     contact_force: float  # N (proxy)
 
+    def in_image(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """(tip direction, shaft direction, signed bend offset D in mm) projected onto the
+        image plane (x right, y up): D is the tip's distance from the shaft line through the
+        bend point, > 0 to the left of the shaft's direction of travel."""
+        heading = _unit2(self.direction[:2])
+        shaft = _unit2(self.shaft_tangent[:2])
+        rel = (self.tip - self.bend_point)[:2]
+        return heading, shaft, float(shaft[0] * rel[1] - shaft[1] * rel[0])
+
+
+def _unit2(v: np.ndarray) -> np.ndarray:
+    n = math.hypot(float(v[0]), float(v[1]))
+    return np.array([1.0, 0.0]) if n < 1e-9 else np.array([v[0] / n, v[1] / n])
+
 
 @dataclass
 class CatheterState:

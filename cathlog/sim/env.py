@@ -299,10 +299,8 @@ class BifurcationNavEnv(gym.Env):
         """Ground truth as a :class:`Pose2D`, without rendering."""
         pose = self.sim.pose()
         spec = self.camera.spec
-        heading = _unit2(pose.direction[:2])
-        shaft = _unit2(pose.shaft_tangent[:2])
-        rel = (pose.tip - pose.bend_point)[:2]
-        offset_px = float(shaft[0] * rel[1] - shaft[1] * rel[0]) / spec.mm_per_px
+        heading, _shaft, offset_mm = pose.in_image()
+        offset_px = offset_mm / spec.mm_per_px
         ahead = self.next_branch_mm()
         return Pose2D(
             tip_px=self.camera.to_px(pose.tip),
@@ -427,8 +425,3 @@ class BifurcationNavEnv(gym.Env):
         info[K.INFO_EXECUTED_ACTION] = self._prev_action.copy()
         info["moves"] = self._step_moves
         return info
-
-
-def _unit2(v: np.ndarray) -> np.ndarray:
-    n = math.hypot(float(v[0]), float(v[1]))
-    return np.array([1.0, 0.0]) if n < 1e-9 else np.array([v[0] / n, v[1] / n])
