@@ -28,6 +28,8 @@ VERBS: dict[str, tuple[str, str]] = {
     "vision": ("cathlog.vision.cli", "train the U-Net on simulator frames; measure perception"),
     "record": ("cathlog.record.cli", "record episodes of a scripted policy to MCAP"),
     "recover": ("cathlog.record.recover_cli", "rewrite the complete episodes of a cut-off MCAP"),
+    "train": ("cathlog.train.cli", "train one of the six algorithms; record every episode"),
+    "eval": ("cathlog.train.eval_cli", "evaluate a trained policy alone, on any phantom"),
 }
 
 

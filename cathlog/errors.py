@@ -33,3 +33,7 @@ class RecordingError(CathlogError):
 
 class CheckpointError(CathlogError):
     """A model checkpoint that does not match the model asked for."""
+
+
+class ExpertDataError(CathlogError):
+    """An expert dataset that cannot feed GAIL or a warm start (missing, mismatched, empty)."""

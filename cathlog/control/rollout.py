@@ -31,32 +31,24 @@ class EpisodeResult:
 
 
 class CheckpointPolicy:
-    """A trained stable-baselines3 policy (a ``.zip`` saved by ``model.save``), acting
-    deterministically. The algorithm is read from the file, so SAC and TD3 both load."""
-
-    ALGORITHMS = ("SAC", "TD3")
+    """A trained stable-baselines3 policy (a ``.zip`` from ``cathlog train`` or ``model.save``),
+    acting deterministically. SAC and TD3 both load; the file is read with
+    :func:`cathlog.train.checkpoint.load_checkpoint`, which unpickles nothing from it.
+    ``algorithm`` is the registered name a ``cathlog train`` checkpoint carries (``sac-eil``,
+    ...), else the learner (``sac``, ``td3``)."""
 
     def __init__(self, path: str):
-        import stable_baselines3 as sb3
+        from cathlog.train.checkpoint import load_checkpoint
 
         if not Path(path).is_file():
             raise ConfigError(
                 f"--policy {path!r}: no such checkpoint; give heuristic, random or the path "
                 "of a .zip saved by stable-baselines3"
             )
-        errors = []
-        for name in self.ALGORITHMS:
-            try:
-                self.model = getattr(sb3, name).load(path, device="cpu")
-                self.algorithm = name
-                break
-            except (KeyError, ValueError, TypeError, AssertionError) as err:
-                errors.append(f"{name}: {err}")
-        else:
-            raise ConfigError(
-                f"--policy {path!r} is not a {' or '.join(self.ALGORITHMS)} checkpoint "
-                f"({'; '.join(errors)[:300]})"
-            )
+        checkpoint = load_checkpoint(path, flag="--policy")
+        self.model = checkpoint.model
+        self.algorithm = checkpoint.info.algorithm
+        self.learner = checkpoint.info.learner
 
     def reset(self) -> None:
         pass

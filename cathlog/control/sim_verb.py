@@ -15,15 +15,18 @@ from cathlog.errors import ConfigError
 class SimConfig:
     phantom: str = K.DEFAULT_PHANTOM  # built-in name or path to a cathlog.phantom/1 file
     episodes: int = 10  # how many episodes
-    policy: str = "heuristic"  # heuristic | random
+    policy: str = "heuristic"  # heuristic | random | PATH.zip (an SB3 / cathlog checkpoint)
     seed: int = 0  # episode i is reset with seed + i
     json: bool = False  # print JSON lines instead of text
 
     def __post_init__(self) -> None:
         if self.episodes < 1:
             raise ConfigError(f"--episodes must be >= 1, got {self.episodes}")
-        if self.policy not in POLICIES:
-            raise ConfigError(f"--policy must be one of {', '.join(POLICIES)}, got {self.policy!r}")
+        if self.policy not in POLICIES and not self.policy.endswith(".zip"):
+            raise ConfigError(
+                f"--policy must be one of {', '.join(POLICIES)} or the path of a checkpoint "
+                f".zip, got {self.policy!r}"
+            )
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -37,8 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--policy",
         default=d.policy,
-        choices=POLICIES,
-        help="scripted policy (default: %(default)s)",
+        help=f"{' | '.join(POLICIES)} | PATH.zip (a trained checkpoint; default: %(default)s)",
     )
     parser.add_argument(
         "--seed",

@@ -126,8 +126,12 @@ def run(config: RecordConfig, progress: bool = True) -> dict[str, object]:
     split = config.episodes_per_file or None
     path = out if split else out / RUN_FILE
     full_config = {"record": asdict(config), "env": asdict(env.config)}
-    # a checkpoint groups under its file's stem until training records its algorithm in it
-    algorithm = Path(config.policy).stem if config.policy.endswith(".zip") else config.policy
+    algorithm = config.policy
+    if config.policy.endswith(".zip"):
+        from cathlog.train.checkpoint import read_checkpoint_info
+
+        # the algorithm `cathlog train` wrote into the checkpoint (the learner for plain SB3)
+        algorithm = read_checkpoint_info(config.policy, flag="--policy").algorithm
     recorder = Recorder(
         path,
         config=full_config,

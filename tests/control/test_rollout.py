@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from cathlog.control.rollout import CheckpointPolicy, make_policy, run_episodes, summarize
-from cathlog.errors import ConfigError
+from cathlog.errors import CheckpointError, ConfigError
 from cathlog.sim.camera import CameraConfig
 from cathlog.sim.env import BifurcationNavEnv
 
@@ -40,7 +40,7 @@ def test_a_trained_sb3_checkpoint_acts_as_a_policy(tmp_path):
     path = tmp_path / "sac.zip"
     model.save(path)
     policy = make_policy(str(path), env)
-    assert isinstance(policy, CheckpointPolicy) and policy.algorithm == "SAC"
+    assert isinstance(policy, CheckpointPolicy) and policy.algorithm == "sac"
     obs, _ = env.reset(seed=0)
     action = policy.act(obs)
     assert action.shape == (2,) and np.all(np.abs(action) <= 1)
@@ -54,5 +54,5 @@ def test_unknown_policy_and_missing_checkpoint_are_clear(tmp_path):
         make_policy(str(tmp_path / "none.zip"), env)
     bogus = tmp_path / "bogus.zip"
     bogus.write_bytes(b"not a zip")
-    with pytest.raises(ConfigError, match="not a SAC or TD3 checkpoint"):
+    with pytest.raises(CheckpointError, match="not a checkpoint"):
         make_policy(str(bogus), env)

@@ -1,0 +1,264 @@
+"""Train N seeds x configurations in parallel processes; print one row per seed, then the study.
+
+::
+
+    python benchmarks/bench_train.py --expert-data recordings/expert-ds \\
+        --algos td3,sac,sac-gail,sac-eil,sac-eil-gail,sac-eil-gail-pre --seeds 0-9 --workers 2
+
+Each job is one ``cathlog.train.train`` run (300 episodes on ``renal`` by default, recorded,
+checkpointed) followed by the autonomous evaluation of its final policy on each of
+``--eval-phantoms`` (50 episodes each). One row per seed as it finishes: training success
+(plain and the paper's flanked rule), the last 50 episodes, episodes to convergence (rolling
+20-episode success >= 0.9; ``>N`` when censored), interventions, evaluation success per
+phantom, wall and CPU seconds. Then per configuration: mean and standard deviation, the median
+episodes to convergence (censored runs counted as never, so the median may be ``>N``), the
+paper's ordering by training success, and the goal (``sac-eil-gail`` >= 90 % alone on renal,
+converging in <= 0.75x the episodes of ``sac``).
+
+``--speed`` instead runs one seed per configuration one after the other (one process, so one
+core), and prints each run's wall and CPU time and its ratio to ``sac`` measured in the same
+invocation, with the load average before and after: absolute times on a shared machine are
+noise, ratios measured side by side are the figure.
+
+Seeds are the unit: report every seed; tune on seeds >= 1000, report seeds 0..9.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing as mp
+import os
+import resource
+import statistics
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from cathlog.train.algorithms import ALGORITHMS, PAPER_ALGORITHMS
+
+EVAL_PHANTOMS = ("renal", "arch", "tortuous")
+
+
+def _seeds(text: str) -> list[int]:
+    out: list[int] = []
+    for part in text.split(","):
+        lo, _, hi = part.partition("-")
+        out += list(range(int(lo), int(hi) + 1)) if hi else [int(lo)]
+    return out
+
+
+def run_job(job: dict) -> dict:
+    """One training run and its evaluations, in a fresh process."""
+    import torch
+
+    torch.set_num_threads(1)
+    from cathlog.train.config import EvalConfig, TrainConfig, apply_overrides
+    from cathlog.train.evaluate import evaluate
+    from cathlog.train.run import train
+
+    config = TrainConfig(
+        algo=job["algo"],
+        seed=job["seed"],
+        episodes=job["episodes"],
+        expert_data=job["expert_data"] if ALGORITHMS[job["algo"]].needs_expert_data else "",
+        out=str(Path(job["out"]) / job["phantom"] / job["algo"] / f"seed{job['seed']}"),
+        overwrite=True,
+        progress=False,
+    )
+    import dataclasses
+
+    config = dataclasses.replace(
+        config, env=dataclasses.replace(config.env, phantom=job["phantom"])
+    )
+    config = apply_overrides(config, job["set"])
+    cpu0 = time.process_time() + _children_cpu()
+    wall0 = time.monotonic()
+    result = train(config)
+    row = {
+        "algo": job["algo"],
+        "seed": job["seed"],
+        "train": result.success_rate,
+        "flanked": result.flanked_success_rate,
+        "last50": result.last50_success_rate,
+        "converged": result.converged_episode,
+        "episodes": result.episodes,
+        "interventions": result.interventions,
+        "timesteps": result.timesteps,
+        "train_wall_s": time.monotonic() - wall0,
+        # this process plus its finished children (the recorder's writer process)
+        "train_cpu_s": time.process_time() + _children_cpu() - cpu0,
+        "eval": {},
+    }
+    for phantom in job["eval_phantoms"]:
+        e = evaluate(
+            EvalConfig(
+                checkpoint=str(result.out),
+                phantom=phantom,
+                episodes=job["eval_episodes"],
+                overwrite=True,
+                progress=False,
+            )
+        )
+        row["eval"][phantom] = e.success_rate
+    return row
+
+
+def _children_cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def _fmt_conv(c, n) -> str:
+    return f">{n}" if c is None else str(c)
+
+
+def print_row(row: dict) -> None:
+    evals = " ".join(f"{k} {v:5.1%}" for k, v in row["eval"].items())
+    print(
+        f"{row['algo']:17s} seed {row['seed']:5d} | train {row['train']:5.1%} flanked "
+        f"{row['flanked']:5.1%} last50 {row['last50']:5.1%} conv "
+        f"{_fmt_conv(row['converged'], row['episodes']):>4s} interv {row['interventions']:4d} | "
+        f"eval {evals} | {row['train_wall_s']:5.0f} s wall {row['train_cpu_s']:5.0f} s cpu",
+        flush=True,
+    )
+
+
+def _mean_sd(values: list[float]) -> str:
+    if not values:
+        return "   -   "
+    sd = statistics.stdev(values) if len(values) > 1 else 0.0
+    return f"{statistics.mean(values):5.1%} ± {sd:4.1%}"
+
+
+def _median_conv(rows: list[dict]) -> float:
+    """Median episodes to convergence, a censored run counted as never (infinite)."""
+    values = sorted(r["converged"] if r["converged"] is not None else float("inf") for r in rows)
+    return statistics.median(values) if values else float("nan")
+
+
+def print_study(rows: list[dict], eval_phantoms: tuple[str, ...]) -> None:
+    by_algo: dict[str, list[dict]] = {}
+    for r in rows:
+        by_algo.setdefault(r["algo"], []).append(r)
+    print("\nper configuration (mean ± sd over seeds):")
+    for algo in [a for a in ALGORITHMS if a in by_algo]:
+        rs = by_algo[algo]
+        evals = " ".join(
+            f"{p} {_mean_sd([r['eval'][p] for r in rs if p in r['eval']])}" for p in eval_phantoms
+        )
+        censored = sum(r["converged"] is None for r in rs)
+        med = _median_conv(rs)
+        print(
+            f"{algo:17s} n={len(rs):2d} | train {_mean_sd([r['train'] for r in rs])} flanked "
+            f"{_mean_sd([r['flanked'] for r in rs])} | conv median "
+            f"{'never' if med == float('inf') else f'{med:.0f}'} ({censored} censored) | "
+            f"eval {evals}"
+        )
+    paper = [a for a in PAPER_ALGORITHMS if a in by_algo]
+    means = {a: statistics.mean(r["train"] for r in by_algo[a]) for a in paper}
+    order = sorted(paper, key=lambda a: means[a])
+    print("\nordering by training success (low -> high):", " < ".join(order))
+    print(
+        "the paper's:                                 td3 < sac < sac-eil < sac-gail < sac-eil-gail"
+    )
+    if "sac-eil-gail" in by_algo and "sac" in by_algo:
+        full, sac = by_algo["sac-eil-gail"], by_algo["sac"]
+        renal = [r["eval"].get("renal") for r in full if "renal" in r["eval"]]
+        m_full, m_sac = _median_conv(full), _median_conv(sac)
+        ratio = m_full / m_sac if m_sac not in (0, float("inf")) else float("nan")
+        ok_eval = bool(renal) and statistics.mean(renal) >= 0.9
+        alone = statistics.mean(renal) if renal else float("nan")
+        print(
+            f"goal: sac-eil-gail alone on renal {alone:.1%}"
+            f" (>= 90 %: {'yes' if ok_eval else 'no'}); convergence median {m_full} vs sac "
+            f"{m_sac} episodes, ratio {ratio:.2f} (<= 0.75: {'yes' if ratio <= 0.75 else 'no'})"
+        )
+
+
+def run_speed(args, jobs: list[dict]) -> None:
+    print(os.popen("uptime").read().strip(), flush=True)
+    rows = []
+    for job in jobs:  # one after the other: one core
+        with ProcessPoolExecutor(1, mp_context=mp.get_context("spawn")) as pool:
+            rows.append(pool.submit(run_job, {**job, "eval_phantoms": ()}).result())
+        r = rows[-1]
+        print(
+            f"{r['algo']:17s} seed {r['seed']}: {r['episodes']} episodes, {r['timesteps']} steps, "
+            f"{r['train_wall_s']:.1f} s wall, {r['train_cpu_s']:.1f} s cpu",
+            flush=True,
+        )
+    print(os.popen("uptime").read().strip(), flush=True)
+    sac = next((r for r in rows if r["algo"] == "sac"), None)
+    if sac:
+        for r in rows:
+            print(
+                f"{r['algo']:17s} wall/sac {r['train_wall_s'] / sac['train_wall_s']:.2f}  "
+                f"cpu/sac {r['train_cpu_s'] / sac['train_cpu_s']:.2f}  "
+                f"cpu per step {1e3 * r['train_cpu_s'] / r['timesteps']:.1f} ms"
+            )
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    p.add_argument("--algos", default=",".join(ALGORITHMS))
+    p.add_argument("--seeds", default="0", help="e.g. 0-9 or 1000,1001")
+    p.add_argument("--episodes", type=int, default=300)
+    p.add_argument("--phantom", default="renal")
+    p.add_argument("--expert-data", default="", help="LeRobot dataset (GAIL and -pre variants)")
+    p.add_argument("--eval-phantoms", default=",".join(EVAL_PHANTOMS))
+    p.add_argument("--eval-episodes", type=int, default=50)
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--out", default="recordings/bench-train")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
+    p.add_argument("--json", default="", help="also write every row to this JSON-lines file")
+    p.add_argument("--speed", action="store_true", help="wall time per configuration, 1 core")
+    args = p.parse_args()
+    eval_phantoms = tuple(x for x in args.eval_phantoms.split(",") if x)
+    jobs = [
+        {
+            "algo": algo,
+            "seed": seed,
+            "episodes": args.episodes,
+            "phantom": args.phantom,
+            "expert_data": args.expert_data,
+            "eval_phantoms": eval_phantoms,
+            "eval_episodes": args.eval_episodes,
+            "out": args.out,
+            "set": args.set,
+        }
+        for seed in _seeds(args.seeds)
+        for algo in args.algos.split(",")
+    ]
+    for job in jobs:
+        if ALGORITHMS[job["algo"]].needs_expert_data and not args.expert_data:
+            p.error(f"--algos {job['algo']} needs --expert-data DIR")
+    if args.speed:
+        run_speed(args, jobs)
+        return 0
+    print(os.popen("uptime").read().strip(), flush=True)
+    start = time.monotonic()
+    rows = []
+    sink = open(args.json, "a") if args.json else None
+    with ProcessPoolExecutor(args.workers, mp_context=mp.get_context("spawn")) as pool:
+        futures = [pool.submit(run_job, job) for job in jobs]
+        for f in as_completed(futures):
+            row = f.result()
+            rows.append(row)
+            print_row(row)
+            if sink:
+                sink.write(json.dumps(row) + "\n")
+                sink.flush()
+    if sink:
+        sink.close()
+    print(f"\n{len(rows)} runs in {time.monotonic() - start:.0f} s wall, {args.workers} workers")
+    print(os.popen("uptime").read().strip())
+    print_study(rows, eval_phantoms)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,293 @@
+"""Typed configs of one training run and one evaluation, validated on construction.
+
+A run is a pure function of its :class:`TrainConfig` (and of the expert dataset it names): the
+same config and seed give the same recording on the CPU. Every field is saved with the run
+(``train-config.json`` beside the recording, the recording's ``config`` metadata and every
+checkpoint), so a run can be read, repeated or evaluated from what it wrote.
+
+Choices where the paper is silent are fields here, with the value used and why in the comment.
+Messages name the flag to fix: fields without a flag of their own are set with
+``cathlog train --set NAME=VALUE``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from cathlog import constants as K
+from cathlog.errors import ConfigError
+from cathlog.sim.env import EnvConfig
+from cathlog.train.algorithms import get_algorithm
+
+# Training episode i of the run with seed S is reset with seed S * TRAIN_SEED_STRIDE + i, so
+# two seeds never share an episode (with seed + i, seed 1 would replay seed 0's episodes
+# shifted by one and the seeds would not be independent units).
+TRAIN_SEED_STRIDE = 100_000
+# Evaluation episode i is reset with seed --seed + i; the default lies beyond every training
+# reset of seeds < 20,000, so a policy is never evaluated on the episodes it trained on.
+DEFAULT_EVAL_SEED = 2_000_000_000
+PRETRAIN_MODES = ("rlpd", "bc", "bc+rlpd")
+DETECTORS = ("info", "zone")  # ExpertInTheLoop's junction detection: env info / simulator zone
+
+
+def _flag(name: str) -> str:
+    """The command-line spelling that sets field ``name``."""
+    return FLAGS.get(name, f"--set {name}=...")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """One training run: an algorithm, a seed, a phantom; everything else has a default."""
+
+    algo: str = "sac"  # a name of cathlog.train.ALGORITHMS
+    episodes: int = 300  # the paper's 300 training episodes
+    seed: int = 0  # torch, numpy and the episodes' resets (S * TRAIN_SEED_STRIDE + i)
+    env: EnvConfig = field(default_factory=EnvConfig)  # phantom, observation mode, rewards
+    expert_data: str = ""  # LeRobot dataset root (GAIL's positives, the warm start)
+    out: str = ""  # run folder; "" = recordings/train/<phantom>/<algo>/seed<seed>
+    overwrite: bool = False  # replace an existing run folder's contents
+
+    # --- the learner (SB3). Small networks: [64, 64] runs ~4x the gradient steps/s of SB3's
+    # default [256, 256] on one CPU thread (see README "Measured") ---
+    net_arch: tuple[int, ...] = (64, 64)  # actor and critic hidden layers
+    learning_rate: float = 3e-4
+    batch_size: int = 256
+    buffer_size: int = 100_000  # transitions; a 300-episode run has at most 6,000
+    learning_starts: int = 100  # env steps of uniform random actions before learning
+    gradient_steps: int = 1  # gradient steps per env step
+    gamma: float = 0.99
+    tau: float = 0.005
+    td3_noise_std: float = 0.1  # TD3's Gaussian action noise (SB3's default is none)
+
+    # --- the hybrid reward, paper eq. 3 and 14-16: R = w_SAC r_env + w_GAIL r_GAIL + eps ---
+    warmup_episodes: int = 50  # Algorithm 1: episodes < 50 are pure SAC (R = r_env)
+    schedule_k: float = 0.04  # k of alpha(t) = 1/(1+exp(-k(t - T/2))); the paper gives none
+    schedule_episodes: int = 0  # T; 0 = ``episodes``
+    reward_noise: float = 0.1  # delta of eps ~ U(-delta, delta); the paper gives none
+    gail_reward_scale: float = 1.0  # r_GAIL = scale * -log(1 - D); 1 is the paper's
+
+    # --- the discriminator D(s, a) (cathlog.train.discriminator) ---
+    disc_net_arch: tuple[int, ...] = (64, 64)
+    disc_learning_rate: float = 3e-4
+    disc_batch_size: int = 128  # expert and policy samples each
+    disc_updates: int = 1  # D updates per env step (with the learner's gradient steps)
+    disc_grad_penalty: float = 10.0  # zero-centred gradient penalty on expert samples (DAC)
+
+    # --- expert in the loop (cathlog.control.ExpertInTheLoop) ---
+    correction_start: int = 50  # Algorithm 1: the expert corrects from episode 50 on
+    eil_detect: str = "info"  # info: the env's at_bifurcation (from the image); zone: simulator
+
+    # --- sac-eil-gail-pre: the warm start from the expert dataset ---
+    pretrain: str = "rlpd"  # rlpd: half of every batch from the expert data; bc: clone first
+    expert_fraction: float = 0.5  # rlpd: the share of each batch drawn from the expert data
+    bc_steps: int = 2000  # bc: gradient steps of behaviour cloning before the first episode
+
+    # --- what is written ---
+    checkpoint_every: int = 50  # episodes between checkpoints (0: only the final one)
+    frame_every: int = 0  # camera frame every N-th state in the recording; 0: none (729 kB each)
+    progress: bool = True  # a progress bar (tqdm) or throttled lines (CI)
+
+    def __post_init__(self) -> None:
+        spec = get_algorithm(self.algo)
+        if self.episodes < 1 or self.episodes > TRAIN_SEED_STRIDE:
+            raise ConfigError(f"--episodes must be in 1..{TRAIN_SEED_STRIDE}, got {self.episodes}")
+        if self.seed < 0:
+            raise ConfigError(f"--seed must be >= 0, got {self.seed}")
+        if spec.needs_expert_data and not self.expert_data:
+            raise ConfigError(
+                f"--algo {self.algo} needs the expert dataset: pass --expert-data DIR (a "
+                "LeRobot dataset converted from `cathlog record --policy expert`)"
+            )
+        positive = (
+            "learning_rate",
+            "batch_size",
+            "buffer_size",
+            "gradient_steps",
+            "disc_learning_rate",
+            "disc_batch_size",
+            "bc_steps",
+        )
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"{_flag(name)} must be > 0, got {getattr(self, name)}")
+        non_negative = (
+            "learning_starts",
+            "warmup_episodes",
+            "schedule_k",
+            "schedule_episodes",
+            "reward_noise",
+            "gail_reward_scale",
+            "disc_updates",
+            "disc_grad_penalty",
+            "correction_start",
+            "checkpoint_every",
+            "frame_every",
+            "td3_noise_std",
+        )
+        for name in non_negative:
+            if getattr(self, name) < 0:
+                raise ConfigError(f"{_flag(name)} must be >= 0, got {getattr(self, name)}")
+        for name in ("net_arch", "disc_net_arch"):
+            arch = getattr(self, name)
+            if not arch or any(int(n) < 1 for n in arch):
+                raise ConfigError(f"{_flag(name)} must be layer sizes >= 1, got {arch}")
+        if not 0.0 < self.gamma <= 1.0 or not 0.0 < self.tau <= 1.0:
+            raise ConfigError(f"gamma and tau must be in (0, 1], got {self.gamma}, {self.tau}")
+        if self.pretrain not in PRETRAIN_MODES:
+            raise ConfigError(
+                f"{_flag('pretrain')} must be one of {', '.join(PRETRAIN_MODES)}, "
+                f"got {self.pretrain!r}"
+            )
+        if not 0.0 <= self.expert_fraction < 1.0:
+            raise ConfigError(
+                f"{_flag('expert_fraction')} must be in [0, 1), got {self.expert_fraction}"
+            )
+        if self.eil_detect not in DETECTORS:
+            raise ConfigError(
+                f"{_flag('eil_detect')} must be one of {', '.join(DETECTORS)}, "
+                f"got {self.eil_detect!r}"
+            )
+
+    @property
+    def spec(self):
+        return get_algorithm(self.algo)
+
+    @property
+    def phantom(self) -> str:
+        return self.env.phantom
+
+    @property
+    def schedule_length(self) -> int:
+        """T of the schedule: ``schedule_episodes``, or the run's episodes."""
+        return self.schedule_episodes or self.episodes
+
+    @property
+    def out_dir(self) -> Path:
+        """One run folder per phantom, algorithm and seed."""
+        if self.out:
+            return Path(self.out)
+        return Path("recordings/train") / Path(self.phantom).stem / self.algo / f"seed{self.seed}"
+
+    def episode_seed(self, episode: int) -> int:
+        """The reset seed of training episode ``episode``."""
+        return self.seed * TRAIN_SEED_STRIDE + episode
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    """The final policy alone: deterministic actions, no expert, recorded."""
+
+    checkpoint: str  # a checkpoint .zip, or a run folder (its final checkpoint)
+    phantom: str = ""  # "" = the phantom it was trained on; any name or path works
+    episodes: int = 50
+    seed: int = DEFAULT_EVAL_SEED  # episode i is reset with seed + i
+    out: str = ""  # "" = <run folder>/eval/<phantom>-seed<seed> (or under recordings/)
+    overwrite: bool = False
+    frame_every: int = 0  # camera frame every N-th state; 0: none
+    progress: bool = True
+
+    def __post_init__(self) -> None:
+        if not self.checkpoint:
+            raise ConfigError("--checkpoint is required: a checkpoint .zip or a run folder")
+        if self.episodes < 1:
+            raise ConfigError(f"--episodes must be >= 1, got {self.episodes}")
+        if self.seed < 0:
+            raise ConfigError(f"--seed must be >= 0, got {self.seed}")
+        if self.frame_every < 0:
+            raise ConfigError(f"--frame-every must be >= 0 (0: no frames), got {self.frame_every}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+# field -> the flag of `cathlog train` that sets it (others: --set NAME=VALUE)
+FLAGS: dict[str, str] = {
+    "algo": "--algo",
+    "episodes": "--episodes",
+    "seed": "--seed",
+    "expert_data": "--expert-data",
+    "out": "--out",
+    "checkpoint_every": "--checkpoint-every",
+    "frame_every": "--frame-every",
+}
+
+
+# --- dataclasses from JSON -----------------------------------------------------------------------
+
+
+def from_dict[T](cls: type[T], data: dict[str, Any], *, where: str = "config") -> T:
+    """Rebuild a (nested, frozen) config dataclass from :func:`dataclasses.asdict` output.
+
+    Lists become tuples where the field is a tuple; nested dataclass fields are rebuilt;
+    an unknown key is a :class:`ConfigError` naming it (a config from a newer cathlog).
+    """
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    unknown = sorted(set(data) - names)
+    if unknown:
+        raise ConfigError(f"{where}: unknown field(s) {unknown} for {cls.__name__}")
+    kwargs = {}
+    for name, value in data.items():
+        kwargs[name] = _coerce(hints[name], value, f"{where}.{name}")
+    return cls(**kwargs)
+
+
+def _coerce(hint: Any, value: Any, where: str) -> Any:
+    if dataclasses.is_dataclass(hint) and isinstance(value, dict):
+        return from_dict(hint, value, where=where)
+    origin = typing.get_origin(hint)
+    if origin is tuple and isinstance(value, list):
+        return tuple(value)
+    if origin in (typing.Union, types.UnionType):
+        for arg in typing.get_args(hint):
+            if dataclasses.is_dataclass(arg) and isinstance(value, dict):
+                return from_dict(arg, value, where=where)
+            if typing.get_origin(arg) is tuple and isinstance(value, list):
+                return tuple(value)
+    return value
+
+
+def train_config_from_dict(data: dict[str, Any]) -> TrainConfig:
+    return from_dict(TrainConfig, data, where="train config")
+
+
+def load_train_config(path: str | Path) -> TrainConfig:
+    """The :class:`TrainConfig` saved as ``train-config.json``."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as err:
+        raise ConfigError(f"{path}: not a readable train config ({err})") from None
+    return train_config_from_dict(data)
+
+
+def apply_overrides(config: TrainConfig, assignments: list[str]) -> TrainConfig:
+    """``NAME=VALUE`` assignments (``--set``) applied to ``config``; values are JSON
+    (``0.5``, ``[64, 64]``, ``"bc"``) or a bare string."""
+    if not assignments:
+        return config
+    data = config.to_dict()
+    for item in assignments:
+        name, sep, raw = item.partition("=")
+        name = name.strip().replace("-", "_")
+        if not sep or name not in data or name == "env":
+            known = ", ".join(n for n in data if n != "env")
+            raise ConfigError(f"--set {item!r}: expected NAME=VALUE with NAME one of {known}")
+        try:
+            value = json.loads(raw)
+        except json.JSONDecodeError:
+            value = raw
+        data[name] = value
+    return train_config_from_dict(data)
+
+
+PHANTOM_HINT = f"a built-in name ({K.DEFAULT_PHANTOM}, arch, tortuous) or a phantom file"

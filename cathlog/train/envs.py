@@ -1,0 +1,120 @@
+"""The training env stack, built in one place: :func:`make_train_env`.
+
+From the inside out::
+
+    BifurcationNavEnv(config.env)            the task (image observations by default)
+    ExpertInTheLoop(detect=from episode 50)  EIL variants: the expert corrects at junctions
+    RecordEpisodes(recorder)                 every step, correction and episode to MCAP
+    TrainEpisodes(seeds, limit)              episode i reset with seed S * 100000 + i
+
+SB3 adds its ``Monitor`` outside. The recorder sits outside the expert wrapper, so each
+``/step`` records the policy's proposal and the action executed instead. A wrapper that must
+see every step of every algorithm (a per-junction deviation measure, say) belongs between
+``ExpertInTheLoop`` and ``RecordEpisodes``, here.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import gymnasium as gym
+
+from cathlog.control.eil import ExpertInTheLoop, JunctionDetector, info_junction, zone_junction
+from cathlog.control.expert import OracleExpert
+from cathlog.control.pose_source import make_pose_source
+from cathlog.sim.env import BifurcationNavEnv, EnvConfig
+from cathlog.train.schedule import TrainClock
+
+DETECT: dict[str, JunctionDetector] = {"info": info_junction, "zone": zone_junction}
+
+
+class FromEpisode:
+    """A junction detector that is silent before episode ``start`` (Algorithm 1: the expert
+    corrects from episode 50 on), the episode read from the shared :class:`TrainClock`."""
+
+    def __init__(self, detect: JunctionDetector, clock: TrainClock, start: int):
+        self.detect, self.clock, self.start = detect, clock, start
+
+    def __call__(self, env, info: dict):
+        if self.clock.episode < self.start:
+            return None
+        return self.detect(env, info)
+
+
+class TrainEpisodes(gym.Wrapper):
+    """Seeds every reset (episode i: ``seed_of(i)``, whatever seed the caller passes) and
+    plays at most ``limit`` episodes.
+
+    SB3's vector env resets as soon as an episode ends, so after the last episode it would
+    start one that is never played (and the recorder would hold its first state). Past the
+    limit, ``reset`` returns the last observation without touching the env.
+    """
+
+    def __init__(self, env: gym.Env, seed_of: Callable[[int], int], limit: int | None = None):
+        super().__init__(env)
+        self.seed_of, self.limit = seed_of, limit
+        self.started = 0
+        self._last: tuple[Any, dict] | None = None
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        if self.limit is not None and self.started >= self.limit and self._last is not None:
+            return self._last[0], dict(self._last[1])
+        obs, info = self.env.reset(seed=self.seed_of(self.started), options=options)
+        self.started += 1
+        self._last = (obs, info)
+        return obs, info
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        self._last = (obs, info)
+        return obs, reward, terminated, truncated, info
+
+
+def make_expert_in_the_loop(
+    env: gym.Env, detect: JunctionDetector, *, seed: int | None = None
+) -> ExpertInTheLoop:
+    """The scripted oracle and the fuzzy loop around ``env``, both on vision poses; the
+    expert's ExtractPose(I_expert) gets its own pose source, as in the demonstrator."""
+    expert = OracleExpert(pose_source=make_pose_source("vision", env, track=False))
+    return ExpertInTheLoop(
+        env,
+        expert,
+        detect=detect,
+        pose_source=make_pose_source("vision", env),
+    )
+
+
+def make_train_env(
+    config: Any,
+    *,
+    clock: TrainClock | None = None,
+    recorder: Any = None,
+    env_config: EnvConfig | None = None,
+    expert: bool | None = None,
+    seed_of: Callable[[int], int] | None = None,
+    limit: int | None = None,
+    frame_every: int | None = None,
+) -> gym.Env:
+    """The env one training run (a :class:`~cathlog.train.config.TrainConfig`) plays.
+
+    ``clock``: the shared episode counter (gates the expert; default a fresh one);
+    ``recorder``: a :class:`~cathlog.record.writer.Recorder` to record into (None: none);
+    ``env_config``, ``expert``, ``seed_of``, ``limit`` and ``frame_every`` override what the
+    config implies (evaluation uses this stack with another phantom, no expert, its own seeds).
+    """
+    clock = clock or TrainClock()
+    env: gym.Env = BifurcationNavEnv(env_config or config.env)
+    if config.spec.eil if expert is None else expert:
+        gate = FromEpisode(DETECT[config.eil_detect], clock, config.correction_start)
+        env = make_expert_in_the_loop(env, gate)
+    if recorder is not None:
+        from cathlog.record.wrapper import RecordEpisodes
+
+        every = config.frame_every if frame_every is None else frame_every
+        env = RecordEpisodes(env, recorder, frame_every=every)
+    return TrainEpisodes(
+        env,
+        seed_of or config.episode_seed,
+        limit=config.episodes if limit is None and seed_of is None else limit,
+    )

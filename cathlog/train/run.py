@@ -1,0 +1,286 @@
+"""One training run: ``train(config) -> TrainResult``, everything written under ``config.out``.
+
+The run folder (one per phantom, algorithm and seed)::
+
+    train-config.json        the TrainConfig (written first)
+    train.mcap               every episode: steps, corrections, fuzzy steps, summaries
+    checkpoints/episode-00050.zip ... checkpoints/final.zip
+    episodes.csv             one row per episode (outcome, return, interventions, D accuracy)
+    summary.json             the run's figures; written last, atomically: the completion marker
+
+A folder without ``summary.json`` is an unfinished run; ``train`` refuses to write into a
+folder that holds one (finished or not) unless ``overwrite``. A run is a pure function of its
+config (and the expert dataset it names): it uses no globals, sets one torch thread, and the
+same config gives the same recording on the CPU, so runs can go to parallel processes.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cathlog.errors import ConfigError
+from cathlog.train.config import TrainConfig
+from cathlog.train.expert_data import ExpertData, load_expert_data
+from cathlog.train.schedule import HybridSchedule, TrainClock
+
+CONFIG_FILE = "train-config.json"
+RECORDING_FILE = "train.mcap"
+EPISODES_FILE = "episodes.csv"
+SUMMARY_FILE = "summary.json"  # the completion marker: written last
+CHECKPOINT_DIR = "checkpoints"
+_OUTPUTS = (SUMMARY_FILE, EPISODES_FILE, CHECKPOINT_DIR, RECORDING_FILE, CONFIG_FILE)
+
+
+@dataclass(frozen=True)
+class TrainResult:
+    """What :func:`train` returns (and writes to ``summary.json``)."""
+
+    out: Path
+    algorithm: str
+    seed: int
+    phantom: str
+    episodes: int
+    successes: int
+    success_rate: float
+    flanked_success_rate: float
+    last50_success_rate: float
+    converged_episode: int | None  # None: censored (never converged within the run)
+    interventions: int
+    timesteps: int
+    wall_s: float  # wall-clock seconds of the run (display only; never in a recording)
+    checkpoint: Path
+    recording: Path
+
+    def to_dict(self) -> dict[str, Any]:
+        d = dict(self.__dict__)
+        for key in ("out", "checkpoint", "recording"):
+            d[key] = str(d[key])
+        return d
+
+
+def prepare_out(out: Path, overwrite: bool) -> Path:
+    """Make the run folder; refuse one that holds a run (finished or not) unless ``overwrite``,
+    in which case the old run's files go (the completion marker first)."""
+    existing = [name for name in _OUTPUTS if (out / name).exists()]
+    if existing and not overwrite:
+        state = "a finished run" if (out / SUMMARY_FILE).exists() else "an unfinished run"
+        raise ConfigError(
+            f"--out {str(out)!r} already holds {state} ({', '.join(existing)}); choose another "
+            "--out or pass --overwrite to replace it"
+        )
+    for name in existing:
+        path = out / name
+        if path.is_dir():
+            shutil.rmtree(path)
+        elif name != RECORDING_FILE:  # the recorder replaces it safely itself
+            path.unlink()
+    out.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def write_json_atomic(path: Path, data: Any) -> None:
+    tmp = path.with_name(f".{path.name}.partial")
+    tmp.write_text(json.dumps(data, indent=2, default=str) + "\n")
+    os.replace(tmp, path)
+
+
+def _recorder(config: TrainConfig, out: Path, phantom_path: str):
+    from cathlog.record import schema as s
+    from cathlog.record.cli import phantom_file
+    from cathlog.record.writer import Recorder
+
+    run = {
+        s.KEY_RUN_KIND: "train",
+        s.KEY_RUN_ALGORITHM: config.algo,
+        s.KEY_RUN_POLICY: config.algo,
+        s.KEY_RUN_PHANTOM: config.phantom,
+        s.KEY_RUN_TRAIN_PHANTOM: config.phantom,
+        s.KEY_RUN_SEED: config.seed,
+        "learner": config.spec.learner,
+        "episodes": config.episodes,
+    }
+    return Recorder(
+        out / RECORDING_FILE,
+        config={"train": config.to_dict()},
+        seed=config.seed,
+        run=run,
+        phantom=phantom_file(phantom_path),
+        overwrite=config.overwrite,
+        # frames are nearly incompressible sensor noise; everything else compresses well
+        compression="none" if config.frame_every else "zstd",
+    )
+
+
+def build_model(config: TrainConfig, env, expert: ExpertData | None, clock: TrainClock):
+    """The SB3 learner for ``config`` with cathlog's buffer, discriminator and warm start."""
+    import torch
+    from stable_baselines3.common.noise import NormalActionNoise
+
+    from cathlog.train.buffers import HybridReplayBuffer, RewardRelabel
+    from cathlog.train.discriminator import Discriminator
+    from cathlog.train.gail import GailTrainer
+    from cathlog.train.learners import LEARNER_CLASSES, TrainerParts
+
+    spec = config.spec
+    kwargs: dict[str, Any] = {
+        "learning_rate": config.learning_rate,
+        "buffer_size": config.buffer_size,
+        "learning_starts": config.learning_starts,
+        "batch_size": config.batch_size,
+        "tau": config.tau,
+        "gamma": config.gamma,
+        "train_freq": 1,
+        "gradient_steps": config.gradient_steps,
+        "replay_buffer_class": HybridReplayBuffer,
+        "policy_kwargs": {"net_arch": list(config.net_arch)},
+        "seed": config.seed,
+        "device": "cpu",
+        "verbose": 0,
+    }
+    if spec.learner == "td3" and config.td3_noise_std > 0:
+        kwargs["action_noise"] = NormalActionNoise(np.zeros(2), np.full(2, config.td3_noise_std))
+    model = LEARNER_CLASSES[spec.learner]("MlpPolicy", env, **kwargs)
+    obs_dim = env.observation_space.shape[0]
+    act_dim = env.action_space.shape[0]
+    parts = TrainerParts(disc_updates=config.disc_updates)
+    relabel = None
+    if spec.gail:
+        assert expert is not None
+        disc = Discriminator(obs_dim, act_dim, tuple(config.disc_net_arch))
+        parts.gail = GailTrainer(
+            disc,
+            expert,
+            learning_rate=config.disc_learning_rate,
+            batch_size=config.disc_batch_size,
+            grad_penalty=config.disc_grad_penalty,
+            corrections_are_positive=spec.eil,
+        )
+        relabel = RewardRelabel(
+            disc,
+            schedule(config),
+            clock,
+            np.random.default_rng([config.seed, 1]),
+            scale=config.gail_reward_scale,
+        )
+    model.cathlog_parts = parts
+    mix = spec.pretrain and "rlpd" in config.pretrain
+    model.replay_buffer.attach(
+        relabel, expert if mix else None, config.expert_fraction if mix else 0.0
+    )
+    torch.set_num_threads(1)
+    return model
+
+
+def schedule(config: TrainConfig) -> HybridSchedule:
+    return HybridSchedule(
+        k=config.schedule_k,
+        total_episodes=config.schedule_length,
+        warmup=config.warmup_episodes,
+        delta=config.reward_noise,
+    )
+
+
+def train(config: TrainConfig, *, expert: ExpertData | None = None) -> TrainResult:
+    """Train one run and write it under ``config.out_dir`` (module docstring).
+
+    ``expert``: expert transitions to use instead of loading ``config.expert_data`` (tests,
+    or a caller that already holds them); by default they are read from the dataset.
+    """
+    import torch
+    from stable_baselines3.common.callbacks import CallbackList, StopTrainingOnMaxEpisodes
+
+    from cathlog.progress import progress
+    from cathlog.train.callbacks import EpisodeLog
+    from cathlog.train.checkpoint import FINAL_NAME, save_checkpoint
+    from cathlog.train.envs import make_train_env
+    from cathlog.train.learners import behaviour_clone
+    from cathlog.train.metrics import success_figures
+
+    torch.set_num_threads(1)
+    start = time.monotonic()
+    spec = config.spec
+    if spec.needs_expert_data and expert is None:
+        expert = load_expert_data(config.expert_data)
+    out = prepare_out(config.out_dir, config.overwrite)
+    write_json_atomic(out / CONFIG_FILE, config.to_dict())
+    clock = TrainClock()
+    bar = progress(
+        total=config.episodes,
+        desc=f"train {config.algo} seed {config.seed}",
+        unit="ep",
+        disable=not config.progress,
+    )
+    from cathlog.sim.phantom import load_phantom
+
+    recorder = _recorder(config, out, load_phantom(config.phantom).path)
+    with recorder, bar:
+        env = make_train_env(config, clock=clock, recorder=recorder)
+        model = build_model(config, env, expert if spec.needs_expert_data else None, clock)
+        parts = model.cathlog_parts
+        disc = parts.gail.discriminator if parts.gail is not None else None
+
+        def save(episode: int, name: str | None = None) -> Path:
+            return save_checkpoint(
+                model,
+                out / CHECKPOINT_DIR / (name or f"episode-{episode:05d}.zip"),
+                algorithm=config.algo,
+                learner=spec.learner,
+                episode=episode,
+                config=config.to_dict(),
+                discriminator=disc,
+            )
+
+        log = EpisodeLog(
+            clock,
+            schedule=schedule(config) if spec.gail else None,
+            gail=parts.gail,
+            bar=bar,
+            checkpoint_every=config.checkpoint_every,
+            save=save,
+            total=config.episodes,
+        )
+        if spec.pretrain and "bc" in config.pretrain:
+            assert expert is not None
+            behaviour_clone(model, expert, config.bc_steps, config.batch_size)
+        model.learn(
+            total_timesteps=config.episodes * config.env.max_steps,
+            callback=CallbackList([log, StopTrainingOnMaxEpisodes(config.episodes)]),
+        )
+        checkpoint = save(len(log.rows), FINAL_NAME)
+        env.close()
+    rows = log.rows
+    _write_episodes(out / EPISODES_FILE, rows)
+    figures = success_figures([r["success"] for r in rows])
+    result = TrainResult(
+        out=out,
+        algorithm=config.algo,
+        seed=config.seed,
+        phantom=config.phantom,
+        episodes=len(rows),
+        successes=int(figures["successes"] or 0),
+        success_rate=float(figures["success_rate"] or 0.0),
+        flanked_success_rate=float(figures["flanked_success_rate"] or 0.0),
+        last50_success_rate=float(figures["last50_success_rate"] or 0.0),
+        converged_episode=figures["converged_episode"],  # type: ignore[arg-type]
+        interventions=int(sum(r["interventions"] for r in rows)),
+        timesteps=int(model.num_timesteps),
+        wall_s=time.monotonic() - start,
+        checkpoint=checkpoint,
+        recording=out / RECORDING_FILE,
+    )
+    write_json_atomic(out / SUMMARY_FILE, {"complete": True, **result.to_dict()})
+    return result
+
+
+def _write_episodes(path: Path, rows: list[dict[str, Any]]) -> None:
+    import pandas as pd
+
+    pd.DataFrame(rows).to_csv(path, index=False)
