@@ -35,5 +35,9 @@ class CheckpointError(CathlogError):
     """A model checkpoint that does not match the model asked for."""
 
 
-class ExpertDataError(CathlogError):
+class DatasetError(CathlogError):
+    """A LeRobot dataset that cannot be written or loaded (exists, not cathlog's, mismatched)."""
+
+
+class ExpertDataError(DatasetError):
     """An expert dataset that cannot feed GAIL or a warm start (missing, mismatched, empty)."""
