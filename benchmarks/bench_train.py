@@ -15,10 +15,11 @@ episodes to convergence (censored runs counted as never, so the median may be ``
 paper's ordering by training success, and the goal (``sac-eil-gail`` >= 90 % alone on renal,
 converging in <= 0.75x the episodes of ``sac``).
 
-``--speed`` instead runs one seed per configuration one after the other (one process, so one
-core), and prints each run's wall and CPU time and its ratio to ``sac`` measured in the same
-invocation, with the load average before and after: absolute times on a shared machine are
-noise, ratios measured side by side are the figure.
+``--speed`` instead runs one seed per configuration one after the other (one process at a
+time, so one core), after a reference run of plain SB3 SAC with its defaults and no recording
+(main measured it at 110-130 s), and prints each run's wall and CPU time and its ratio to the
+reference measured in the same invocation, with the load average before and after: absolute
+times on a shared machine are noise, ratios measured side by side are the figure.
 
 Seeds are the unit: report every seed; tune on seeds >= 1000, report seeds 0..9.
 """
@@ -51,11 +52,38 @@ def _seeds(text: str) -> list[int]:
     return out
 
 
+REFERENCE = "sb3-sac-defaults"  # --speed: SB3's SAC as measured on main (no recording)
+
+
+def run_reference(job: dict) -> dict:
+    """Plain SB3 SAC with its defaults ([256, 256], batch 256), ``learning_starts=100``, on the
+    default env without recording: the 110-130 s baseline measured on main."""
+    from stable_baselines3 import SAC
+    from stable_baselines3.common.callbacks import StopTrainingOnMaxEpisodes
+
+    from cathlog.sim.env import BifurcationNavEnv
+
+    cpu0, wall0 = time.process_time(), time.monotonic()
+    env = BifurcationNavEnv(phantom=job["phantom"])
+    model = SAC("MlpPolicy", env, learning_starts=100, seed=job["seed"], device="cpu")
+    model.learn(job["episodes"] * 20, callback=StopTrainingOnMaxEpisodes(job["episodes"]))
+    return {
+        "algo": REFERENCE,
+        "seed": job["seed"],
+        "episodes": job["episodes"],
+        "timesteps": int(model.num_timesteps),
+        "train_wall_s": time.monotonic() - wall0,
+        "train_cpu_s": time.process_time() - cpu0,
+    }
+
+
 def run_job(job: dict) -> dict:
     """One training run and its evaluations, in a fresh process."""
     import torch
 
     torch.set_num_threads(1)
+    if job["algo"] == REFERENCE:
+        return run_reference(job)
     from cathlog.train.config import EvalConfig, TrainConfig, apply_overrides
     from cathlog.train.evaluate import evaluate
     from cathlog.train.run import train
@@ -192,14 +220,24 @@ def run_speed(args, jobs: list[dict]) -> None:
             flush=True,
         )
     print(os.popen("uptime").read().strip(), flush=True)
+    ref = next((r for r in rows if r["algo"] == REFERENCE), None)
     sac = next((r for r in rows if r["algo"] == "sac"), None)
-    if sac:
+    base = ref or sac
+    if base:
+        name = "ref" if ref else "sac"
         for r in rows:
             print(
-                f"{r['algo']:17s} wall/sac {r['train_wall_s'] / sac['train_wall_s']:.2f}  "
-                f"cpu/sac {r['train_cpu_s'] / sac['train_cpu_s']:.2f}  "
+                f"{r['algo']:17s} wall/{name} {r['train_wall_s'] / base['train_wall_s']:.2f}  "
+                f"cpu/{name} {r['train_cpu_s'] / base['train_cpu_s']:.2f}  "
                 f"cpu per step {1e3 * r['train_cpu_s'] / r['timesteps']:.1f} ms"
             )
+    if ref and sac:
+        # main measured the reference at 110-130 s on one core of this machine, unloaded
+        print(
+            f"sac: {sac['train_cpu_s'] / ref['train_cpu_s']:.2f} x the reference's CPU time "
+            f"-> about {110 * sac['train_cpu_s'] / ref['train_cpu_s']:.0f}-"
+            f"{130 * sac['train_cpu_s'] / ref['train_cpu_s']:.0f} s unloaded"
+        )
 
 
 def main() -> int:
@@ -233,8 +271,14 @@ def main() -> int:
         for seed in _seeds(args.seeds)
         for algo in args.algos.split(",")
     ]
+    if args.speed:
+        jobs.insert(0, {**jobs[0], "algo": REFERENCE})
     for job in jobs:
-        if ALGORITHMS[job["algo"]].needs_expert_data and not args.expert_data:
+        if (
+            job["algo"] in ALGORITHMS
+            and ALGORITHMS[job["algo"]].needs_expert_data
+            and not (args.expert_data)
+        ):
             p.error(f"--algos {job['algo']} needs --expert-data DIR")
     if args.speed:
         run_speed(args, jobs)

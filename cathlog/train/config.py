@@ -81,7 +81,11 @@ class TrainConfig:
 
     # --- expert in the loop (cathlog.control.ExpertInTheLoop) ---
     correction_start: int = 50  # Algorithm 1: the expert corrects from episode 50 on
-    eil_detect: str = "info"  # info: the env's at_bifurcation (from the image); zone: simulator
+    # the expert watches this far (mm) ahead of a branch point, from the perceived pose in
+    # image mode: the reach of one full push, so no step crosses a junction unseen (README);
+    # 0: the env's own at_bifurcation (10 mm), or the simulator's zone with eil_detect=zone
+    eil_zone_mm: float = 15.0
+    eil_detect: str = "info"  # with eil_zone_mm=0: info (the env's at_bifurcation) | zone
 
     # --- sac-eil-gail-pre: the warm start from the expert dataset ---
     pretrain: str = "rlpd"  # rlpd: half of every batch from the expert data; bc: clone first
@@ -129,6 +133,7 @@ class TrainConfig:
             "checkpoint_every",
             "frame_every",
             "td3_noise_std",
+            "eil_zone_mm",
         )
         for name in non_negative:
             if getattr(self, name) < 0:

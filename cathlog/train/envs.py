@@ -20,6 +20,7 @@ from typing import Any
 
 import gymnasium as gym
 
+from cathlog import constants as K
 from cathlog.control.eil import ExpertInTheLoop, JunctionDetector, info_junction, zone_junction
 from cathlog.control.expert import OracleExpert
 from cathlog.control.pose_source import make_pose_source
@@ -27,6 +28,35 @@ from cathlog.sim.env import BifurcationNavEnv, EnvConfig
 from cathlog.train.schedule import TrainClock
 
 DETECT: dict[str, JunctionDetector] = {"info": info_junction, "zone": zone_junction}
+
+
+class WithinReach:
+    """ "At a bifurcation" with a zone of its own: a branch point at most ``zone_mm`` ahead, from
+    the perceived pose in image mode (the roadmap bifurcation ahead of the perceived tip, as
+    the env's ``at_bifurcation``), from the simulator otherwise; the junction is then named
+    by :func:`~cathlog.control.eil.info_junction`. With a zone of one full push (15 mm) no
+    single step can carry the tip across a junction before the expert sees it; with the env's
+    10 mm a policy that pushes fully skips the zone (and the correction) about half the time.
+    """
+
+    def __init__(self, zone_mm: float):
+        self.zone_mm = zone_mm
+
+    def __call__(self, env, info: dict):
+        base = env.unwrapped
+        pose = info.get(K.INFO_PERCEIVED_POSE)
+        if base.perceiver is not None and pose is not None:
+            ahead_mm = float(pose["next_bifurcation_px"]) * base.camera.spec.mm_per_px
+        else:
+            ahead_mm = base.next_branch_mm()
+        return info_junction(env, {K.INFO_AT_BIFURCATION: ahead_mm <= self.zone_mm})
+
+
+def make_detector(config: Any) -> JunctionDetector:
+    """The expert's junction detection of a TrainConfig (``eil_detect``, ``eil_zone_mm``)."""
+    if config.eil_zone_mm > 0:
+        return WithinReach(config.eil_zone_mm)
+    return DETECT[config.eil_detect]
 
 
 class FromEpisode:
@@ -106,7 +136,7 @@ def make_train_env(
     clock = clock or TrainClock()
     env: gym.Env = BifurcationNavEnv(env_config or config.env)
     if config.spec.eil if expert is None else expert:
-        gate = FromEpisode(DETECT[config.eil_detect], clock, config.correction_start)
+        gate = FromEpisode(make_detector(config), clock, config.correction_start)
         env = make_expert_in_the_loop(env, gate)
     if recorder is not None:
         from cathlog.record.wrapper import RecordEpisodes

@@ -3,7 +3,7 @@
 GAIL's discriminator takes its positives from here, and ``sac-eil-gail-pre`` its warm start.
 The dataset is a LeRobot dataset written by ``cathlog convert`` from recordings of the expert
 demonstrator (``cathlog record --policy expert``); :func:`load_expert_data` reads it with
-``cathlog.datasets.load_transitions`` and refuses, with one error naming ``--expert-data``, a
+``cathlog.datasets.load_expert_transitions`` and refuses, with one error naming ``--expert-data``, a
 folder that is missing, whose observations are not this env's (size or names), or that holds
 no expert episode.
 """
@@ -91,7 +91,11 @@ def check_expert_data(
 
 
 def load_expert_data(root: str | Path, obs_names: tuple[str, ...] = K.OBS_NAMES) -> ExpertData:
-    """The expert episodes of the LeRobot dataset at ``root``, checked against this env."""
+    """The expert data of the LeRobot dataset at ``root``, checked against this env: every
+    step of its demonstrator episodes and the corrections of any other episode
+    (``cathlog.datasets.load_expert_transitions``)."""
+    from cathlog.errors import DatasetError
+
     root = Path(root)
     if not root.is_dir():
         raise ExpertDataError(
@@ -100,40 +104,16 @@ def load_expert_data(root: str | Path, obs_names: tuple[str, ...] = K.OBS_NAMES)
         )
     from cathlog import datasets
 
-    info = datasets.dataset_info(root)
-    names = _obs_names(info)
-    if names is not None and tuple(names) != tuple(obs_names):
-        raise ExpertDataError(
-            f"--expert-data {root}: observation names {list(names)} are not this env's "
-            f"{list(obs_names)}; convert a recording made with this version of cathlog"
-        )
-    if not _expert_sources(info):
-        raise ExpertDataError(
-            f"--expert-data {root}: no expert episodes (none of its recordings is of the "
-            "expert demonstrator); record one with `cathlog record --policy expert` and convert "
-            "it with `--select all`"
-        )
-    t = datasets.load_transitions(root, select="expert", obs_names=tuple(obs_names))
+    try:
+        names = tuple(datasets.dataset_info(root)["obs_names"])
+        if names != tuple(obs_names):
+            raise ExpertDataError(
+                f"--expert-data {root}: observation names {list(names)} are not this env's "
+                f"{list(obs_names)}; convert a recording made with this version of cathlog"
+            )
+        t = datasets.load_expert_transitions(root, obs_names=tuple(obs_names))
+    except ExpertDataError:
+        raise
+    except DatasetError as err:
+        raise ExpertDataError(f"--expert-data {root}: {err}") from None
     return check_expert_data(from_transitions(t, str(root)), obs_names, names=names)
-
-
-def _obs_names(info: Any) -> tuple[str, ...] | None:
-    names = _get(info, "obs_names")
-    return tuple(names) if names else None
-
-
-def _expert_sources(info: Any) -> list[Any]:
-    """The source recordings whose ``run`` record says the expert demonstrator played."""
-    sources = _get(info, "sources") or _get(info, "recordings") or []
-    out = []
-    for src in sources:
-        run = _get(src, "run") or {}
-        if _get(run, "policy") == "expert":
-            out.append(src)
-    return out
-
-
-def _get(obj: Any, key: str) -> Any:
-    if isinstance(obj, dict):
-        return obj.get(key)
-    return getattr(obj, key, None)

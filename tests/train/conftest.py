@@ -32,7 +32,6 @@ def tiny_config(tmp_path, algo: str = "sac", **overrides) -> TrainConfig:
         warmup_episodes=2,
         schedule_episodes=6,
         correction_start=2,
-        eil_detect="zone",
         bc_steps=20,
         checkpoint_every=3,
         progress=False,

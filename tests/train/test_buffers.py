@@ -155,3 +155,26 @@ def test_the_learner_stores_the_executed_action_not_the_proposal():
     assert np.array_equal(model.replay_buffer.actions[0, 0], executed)
     assert model.replay_buffer.interventions[0, 0]
     assert np.array_equal(proposal, before)  # the caller's array is left alone
+
+
+def test_the_expert_zone_covers_the_reach_of_one_push():
+    from cathlog.control.eil import info_junction
+    from cathlog.sim.env import BifurcationNavEnv
+    from cathlog.train.envs import FromEpisode, WithinReach
+    from tests.control.worlds import drive_to_zone
+    from tests.train.conftest import TINY_ENV
+
+    env = BifurcationNavEnv(TINY_ENV)
+    drive_to_zone(env, seed=0, stop_mm=13.0)
+    ahead = env.next_branch_mm()
+    assert 10.0 < ahead <= 15.0
+    info = env._info({t: 0.0 for t in K.REWARD_TERMS}, failure="")
+    assert info_junction(env, info) is None  # the env's 10 mm zone: not yet
+    junction = WithinReach(15.0)(env, info)
+    assert junction is not None and junction.vessel == env.sim.tip_vessel
+    assert WithinReach(5.0)(env, info) is None
+    clock = TrainClock(episode=1)
+    gated = FromEpisode(WithinReach(15.0), clock, start=2)
+    assert gated(env, info) is None
+    clock.episode = 2
+    assert gated(env, info) == junction
