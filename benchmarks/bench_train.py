@@ -145,6 +145,13 @@ def _fmt_conv(c, n) -> str:
 
 
 def print_row(row: dict) -> None:
+    if row["algo"] == REFERENCE:
+        print(
+            f"{REFERENCE:17s} seed {row['seed']:5d} | {row['timesteps']} steps, no recording | "
+            f"{row['train_wall_s']:5.0f} s wall {row['train_cpu_s']:5.0f} s cpu",
+            flush=True,
+        )
+        return
     evals = " ".join(f"{k} {v:5.1%}" for k, v in row["eval"].items())
     print(
         f"{row['algo']:17s} seed {row['seed']:5d} | train {row['train']:5.1%} flanked "
@@ -168,7 +175,29 @@ def _median_conv(rows: list[dict]) -> float:
     return statistics.median(values) if values else float("nan")
 
 
+def print_speed(rows: list[dict]) -> None:
+    """Mean wall and CPU time of a run per configuration, beside the reference's."""
+    ref = [r for r in rows if r["algo"] == REFERENCE]
+    print("\nper configuration, one run (mean over its seeds; runs in parallel, one core each):")
+    for algo in [REFERENCE, *ALGORITHMS]:
+        rs = [r for r in rows if r["algo"] == algo]
+        if not rs:
+            continue
+        wall = statistics.mean(r["train_wall_s"] for r in rs)
+        cpu = statistics.mean(r["train_cpu_s"] for r in rs)
+        per_step = 1e3 * sum(r["train_cpu_s"] for r in rs) / sum(r["timesteps"] for r in rs)
+        text = f"{algo:17s} {wall:6.0f} s wall {cpu:6.0f} s cpu ({per_step:.1f} ms cpu/step)"
+        if ref:
+            ratio = cpu / statistics.mean(r["train_cpu_s"] for r in ref)
+            text += f" | cpu/reference {ratio:.2f} -> ~{110 * ratio:.0f}-{130 * ratio:.0f} s"
+        print(text)
+    if ref:
+        print(f"(the reference, {REFERENCE}, took 110-130 s on main, unloaded)")
+
+
 def print_study(rows: list[dict], eval_phantoms: tuple[str, ...]) -> None:
+    print_speed(rows)
+    rows = [r for r in rows if r["algo"] != REFERENCE]
     by_algo: dict[str, list[dict]] = {}
     for r in rows:
         by_algo.setdefault(r["algo"], []).append(r)
@@ -254,6 +283,11 @@ def main() -> int:
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
     p.add_argument("--json", default="", help="also write every row to this JSON-lines file")
     p.add_argument("--speed", action="store_true", help="wall time per configuration, 1 core")
+    p.add_argument(
+        "--reference",
+        action="store_true",
+        help=f"also run {REFERENCE} (plain SB3 SAC, no recording) for the speed ratio",
+    )
     args = p.parse_args()
     eval_phantoms = tuple(x for x in args.eval_phantoms.split(",") if x)
     jobs = [
@@ -271,7 +305,7 @@ def main() -> int:
         for seed in _seeds(args.seeds)
         for algo in args.algos.split(",")
     ]
-    if args.speed:
+    if args.speed or args.reference:
         jobs.insert(0, {**jobs[0], "algo": REFERENCE})
     for job in jobs:
         if (
