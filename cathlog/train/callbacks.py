@@ -73,12 +73,17 @@ class EpisodeLog(BaseCallback):
         if self.bar is not None:
             done = [r["success"] for r in self.rows]
             self.bar.update(1)
-            self.bar.set_postfix(
-                success=f"{np.mean(done):.2f}",
-                last20=f"{np.mean(done[-20:]):.2f}",
-                interventions=sum(r["interventions"] for r in self.rows),
-                reward=f"{row['env_return']:.1f}",
-            )
+            total = sum(r["interventions"] for r in self.rows)
+            shown = {
+                "success": f"{np.mean(done):.2f}",
+                "last20": f"{np.mean(done[-20:]):.2f}",
+                # this episode's corrections / all so far
+                "interventions": f"{row['interventions']}/{total}",
+                "reward": f"{row['env_return']:.1f}",
+            }
+            if "disc_accuracy" in row:
+                shown["D_acc"] = f"{row['disc_accuracy']:.2f}"
+            self.bar.set_postfix(shown)
         every = self.checkpoint_every
         if self.save is not None and every and (t + 1) % every == 0 and t + 1 < self.total:
             self.save(t + 1)

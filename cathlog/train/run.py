@@ -36,7 +36,8 @@ RECORDING_FILE = "train.mcap"
 EPISODES_FILE = "episodes.csv"
 SUMMARY_FILE = "summary.json"  # the completion marker: written last
 CHECKPOINT_DIR = "checkpoints"
-_OUTPUTS = (SUMMARY_FILE, EPISODES_FILE, CHECKPOINT_DIR, RECORDING_FILE, CONFIG_FILE)
+EVAL_DIR = "eval"  # `cathlog eval` writes here by default; it goes with the run it evaluated
+_OUTPUTS = (SUMMARY_FILE, EPISODES_FILE, CHECKPOINT_DIR, EVAL_DIR, RECORDING_FILE, CONFIG_FILE)
 
 
 @dataclass(frozen=True)
@@ -198,6 +199,7 @@ def train(config: TrainConfig, *, expert: ExpertData | None = None) -> TrainResu
     from stable_baselines3.common.callbacks import CallbackList, StopTrainingOnMaxEpisodes
 
     from cathlog.progress import progress
+    from cathlog.sim.phantom import load_phantom
     from cathlog.train.callbacks import EpisodeLog
     from cathlog.train.checkpoint import FINAL_NAME, save_checkpoint
     from cathlog.train.envs import make_train_env
@@ -218,8 +220,6 @@ def train(config: TrainConfig, *, expert: ExpertData | None = None) -> TrainResu
         unit="ep",
         disable=not config.progress,
     )
-    from cathlog.sim.phantom import load_phantom
-
     recorder = _recorder(config, out, load_phantom(config.phantom).path)
     with recorder, bar:
         env = make_train_env(config, clock=clock, recorder=recorder)
