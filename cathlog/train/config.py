@@ -88,7 +88,9 @@ class TrainConfig:
     eil_detect: str = "info"  # with eil_zone_mm=0: info (the env's at_bifurcation) | zone
 
     # --- sac-eil-gail-pre: the warm start from the expert dataset ---
-    pretrain: str = "rlpd"  # rlpd: half of every batch from the expert data; bc: clone first
+    # bc: clone the expert's actions into the actor before the first episode (measured better
+    # than rlpd on the tuning seeds, README); rlpd: half of every batch from the expert data
+    pretrain: str = "bc"
     expert_fraction: float = 0.5  # rlpd: the share of each batch drawn from the expert data
     bc_steps: int = 2000  # bc: gradient steps of behaviour cloning before the first episode
 
