@@ -21,6 +21,9 @@ time, so one core), after a reference run of plain SB3 SAC with its defaults and
 reference measured in the same invocation, with the load average before and after: absolute
 times on a shared machine are noise, ratios measured side by side are the figure.
 
+``--grad`` prints SAC's gradient steps per second on one thread for [64, 64] and [256, 256]
+networks and batch sizes 64-256, side by side.
+
 Seeds are the unit: report every seed; tune on seeds >= 1000, report seeds 0..9.
 """
 
@@ -269,6 +272,51 @@ def run_speed(args, jobs: list[dict]) -> None:
         )
 
 
+def run_grad(rounds: int = 3, steps: int = 200) -> None:
+    """SAC gradient steps per second on one thread for network sizes and batch sizes, on the
+    env's spaces (12 observations, 2 actions), interleaved rounds, median; ratios to the
+    default ([64, 64], batch 256)."""
+    import gymnasium as gym
+    import numpy as np
+    import torch
+    from stable_baselines3 import SAC
+
+    torch.set_num_threads(1)
+
+    class Spaces(gym.Env):
+        observation_space = gym.spaces.Box(-10, 10, (12,), np.float32)
+        action_space = gym.spaces.Box(-1, 1, (2,), np.float32)
+
+        def reset(self, seed=None, options=None):
+            return np.zeros(12, np.float32), {}
+
+        def step(self, action):
+            obs = np.random.default_rng().normal(size=12).astype(np.float32)
+            return obs, 0.0, False, False, {}
+
+    print(os.popen("uptime").read().strip(), flush=True)
+    grid = [((64, 64), 256), ((64, 64), 128), ((64, 64), 64), ((256, 256), 256)]
+    models = {}
+    for arch, batch in grid:
+        kw = {"policy_kwargs": {"net_arch": list(arch)}, "batch_size": batch, "seed": 0}
+        models[(arch, batch)] = SAC("MlpPolicy", Spaces(), learning_starts=0, **kw)
+        models[(arch, batch)].learn(300)
+    rates: dict = {k: [] for k in models}
+    for _ in range(rounds):
+        for key, model in models.items():
+            t0 = time.perf_counter()
+            model.train(steps, model.batch_size)
+            rates[key].append(steps / (time.perf_counter() - t0))
+    base = statistics.median(rates[((64, 64), 256)])
+    for (arch, batch), r in rates.items():
+        med = statistics.median(r)
+        print(
+            f"net {list(arch)!s:10s} batch {batch:3d}: {med:6.0f} gradient steps/s "
+            f"({med / base:.2f}x)"
+        )
+    print(os.popen("uptime").read().strip(), flush=True)
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--algos", default=",".join(ALGORITHMS))
@@ -284,11 +332,17 @@ def main() -> int:
     p.add_argument("--json", default="", help="also write every row to this JSON-lines file")
     p.add_argument("--speed", action="store_true", help="wall time per configuration, 1 core")
     p.add_argument(
+        "--grad", action="store_true", help="SAC gradient steps/s per network and batch size"
+    )
+    p.add_argument(
         "--reference",
         action="store_true",
         help=f"also run {REFERENCE} (plain SB3 SAC, no recording) for the speed ratio",
     )
     args = p.parse_args()
+    if args.grad:
+        run_grad()
+        return 0
     eval_phantoms = tuple(x for x in args.eval_phantoms.split(",") if x)
     jobs = [
         {
