@@ -42,6 +42,8 @@ VERBS: dict[str, tuple[str, str]] = {
         "cathlog.sim.phantom_cli",
         "list the built-in phantoms; draw one with its junctions",
     ),
+    "train": ("cathlog.train.cli", "train one of the six algorithms; record every episode"),
+    "eval": ("cathlog.train.eval_cli", "evaluate a trained policy alone, on any phantom"),
 }
 
 

@@ -19,7 +19,7 @@ from cathlog.errors import ConfigError
 class SimConfig:
     phantom: str = K.DEFAULT_PHANTOM  # built-in name or path to a cathlog.phantom/1 file
     episodes: int = 10  # how many episodes
-    policy: str = "heuristic"  # heuristic | random | PATH.zip (a stable-baselines3 checkpoint)
+    policy: str = "heuristic"  # heuristic | random | PATH.zip (an SB3 / cathlog checkpoint)
     seed: int = 0  # episode i is reset with seed + i
     json: bool = False  # print JSON lines instead of text
 
@@ -28,8 +28,8 @@ class SimConfig:
             raise ConfigError(f"--episodes must be >= 1, got {self.episodes}")
         if self.policy not in POLICIES and not self.policy.endswith(".zip"):
             raise ConfigError(
-                f"--policy must be one of {', '.join(POLICIES)} or the path of a "
-                f"stable-baselines3 .zip checkpoint, got {self.policy!r}"
+                f"--policy must be one of {', '.join(POLICIES)} or the path of a checkpoint "
+                f".zip, got {self.policy!r}"
             )
 
 
@@ -44,8 +44,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--policy",
         default=d.policy,
-        help=f"{' | '.join(POLICIES)} | PATH.zip (a stable-baselines3 SAC or TD3 checkpoint, "
-        "run deterministically) (default: %(default)s)",
+        help=f"{' | '.join(POLICIES)} | PATH.zip (a trained checkpoint; default: %(default)s)",
     )
     parser.add_argument(
         "--seed",
