@@ -47,6 +47,7 @@ INFO_PERCEIVED_POSE = "perceived_pose"
 INFO_IS_INTERVENTION = "is_intervention"
 INFO_POLICY_ACTION = "policy_action"
 INFO_SOURCE = "source"
+INFO_PHANTOM = "phantom"  # the anatomy: name, path, sha256, family, seed, attempt, version
 
 # values of INFO_SOURCE / the /step message's source field
 SOURCE_POLICY = "policy"

@@ -460,8 +460,8 @@ class CorrectionLoop:
             raise ConfigError(f"correction side must be -1, 0 or +1, got {side!r}")
         base = env.unwrapped
         if self.pose_source is None:
-            entry = base.camera.to_px(base.phantom.entry_point)
-            self.pose_source = VisionPoseSource(entry)
+            # the entry read per frame: an env on an anatomy family moves it at every reset
+            self.pose_source = VisionPoseSource(lambda: base.camera.to_px(base.phantom.entry_point))
         mm_per_px = base.camera.spec.mm_per_px
         px_per_cm = cfg.px_per_cm or 10.0 / mm_per_px
         d_max = cfg.d_max_px or base.config.catheter.max_offset_mm / mm_per_px

@@ -71,8 +71,9 @@ class VisionPoseSource:
     """The pose from the frame's pixels, by :func:`cathlog.vision.estimate_pose`.
 
     Args:
-        entry_px: (2,) px, the insertion point (tells the proximal end from the tip); None to
-            rely on the image border and the shaft's straightness.
+        entry_px: (2,) px, the insertion point (tells the proximal end from the tip), or a
+            callable returning it (read per frame: an env drawing a new anatomy per episode
+            moves it); None to rely on the image border and the shaft's straightness.
         segmenter: ``(frame, roi) -> mask``; the classical threshold by default.
         track: search an ROI around the last tip first (faster; falls back to the whole frame).
         estimate_kwargs: passed on to ``estimate_pose`` (``roi_half_px``, ``shaft_fraction``...).
@@ -80,17 +81,24 @@ class VisionPoseSource:
 
     def __init__(
         self,
-        entry_px: np.ndarray | None = None,
+        entry_px: np.ndarray | Callable[[], np.ndarray] | None = None,
         *,
         segmenter: Segmenter = segment_threshold,
         track: bool = True,
         **estimate_kwargs: Any,
     ):
-        self.entry_px = None if entry_px is None else np.asarray(entry_px, float)
+        self._entry = (
+            entry_px if entry_px is None or callable(entry_px) else np.asarray(entry_px, float)
+        )
         self.segmenter = segmenter
         self.track = track
         self.estimate_kwargs = estimate_kwargs
         self._last_tip: np.ndarray | None = None
+
+    @property
+    def entry_px(self) -> np.ndarray | None:
+        entry = self._entry() if callable(self._entry) else self._entry
+        return None if entry is None else np.asarray(entry, float)
 
     def reset(self) -> None:
         """Forget the last tip (at an episode's start)."""
@@ -134,7 +142,8 @@ def make_pose_source(name: str, env, **kwargs: Any) -> PoseSource:
             "roi_half_px": perception.roi_half_px,
         }
         options.update(kwargs)
-        return VisionPoseSource(base.camera.to_px(base.phantom.entry_point), **options)
+        # read per frame: an env on an anatomy family moves its entry at every reset
+        return VisionPoseSource(lambda: base.camera.to_px(base.phantom.entry_point), **options)
     raise ConfigError(f"pose source must be one of {', '.join(POSE_SOURCES)}, got {name!r}")
 
 

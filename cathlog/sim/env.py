@@ -30,6 +30,15 @@ through the same :class:`Pose2D` (see :meth:`BifurcationNavEnv.observe`).
   ``max_steps`` (20) actions have been taken: truncated, since that is a time limit, with the
   paper's penalty still applied (the step fraction in the observation keeps it Markov).
 
+**Anatomy** ``phantom`` is a built-in name, a file, or an anatomy family
+(``family:renal``, ``family:renal?pool=50``; :mod:`cathlog.sim.families`): then every
+``reset(seed=s)`` runs in the family's anatomy of seed ``s`` (a pool's: seed ``K + s mod N``),
+so episode i of a run is reproducible, and ``cathlog phantom generate --seed s`` writes the
+same file. A reset without a seed draws the family seed from the env's generator. Perception
+finds the roadmap's junctions anew for every anatomy. ``info["phantom"]`` (reset and step)
+names the anatomy: name, path, SHA-256 of its file and, when generated, the family, seed,
+attempt and generator version that regenerate it.
+
 **Time** each action takes robot time (rotation and translation speeds) plus
 ``step_overhead_s`` (perception and decision), rounded up to whole camera frames at
 ``camera_fps``; ``info["sim_time_s"]`` is the episode's time so far (the paper's "Avg. Time").
@@ -37,7 +46,9 @@ through the same :class:`Pose2D` (see :meth:`BifurcationNavEnv.observe`).
 
 from __future__ import annotations
 
+import hashlib
 import math
+from collections import OrderedDict
 from dataclasses import dataclass, field, replace
 from typing import Any, ClassVar
 
@@ -45,20 +56,24 @@ import gymnasium as gym
 import numpy as np
 
 from cathlog import constants as K
-from cathlog.errors import ActionError, ConfigError
+from cathlog.errors import ActionError, CathlogError, ConfigError
+from cathlog.sim import families
 from cathlog.sim.camera import Camera, CameraConfig, Frame
 from cathlog.sim.catheter import CatheterConfig, CatheterSim
 from cathlog.sim.phantom import Phantom, load_phantom
 from cathlog.vision.perception import PerceptionConfig
 
 NEXT_BIFURCATION_SCALE_PX = 400.0
+# a pool's anatomies kept built (camera scene, roadmap) between resets; ~4 MB each at 960x720
+POOL_CACHE = 16
 
 
 @dataclass(frozen=True)
 class EnvConfig:
     """Everything that defines an episode; saved with every recording."""
 
-    phantom: str = K.DEFAULT_PHANTOM  # built-in name or path to a cathlog.phantom/1 file
+    # built-in name, path to a cathlog.phantom/1 file, or family:NAME[?pool=N[&seed=K]]
+    phantom: str = K.DEFAULT_PHANTOM
     obs_mode: str = "image"  # "image": perceived from the frame; "privileged": ground truth
     max_steps: int = 20  # the paper: step count exceeding 20 ends the episode
     push_limit_mm: float = 500.0  # the paper: cumulative push over 500 mm ends it
@@ -79,6 +94,11 @@ class EnvConfig:
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
 
     def __post_init__(self) -> None:
+        if families.is_family(self.phantom):
+            try:
+                families.parse_family(self.phantom)
+            except CathlogError as err:
+                raise ConfigError(str(err)) from None
         if self.obs_mode not in ("privileged", "image"):
             raise ConfigError(
                 f"obs_mode must be 'privileged' or 'image', got {self.obs_mode!r} (--obs-mode)"
@@ -120,8 +140,8 @@ class BifurcationNavEnv(gym.Env):
         phantom: Phantom | str | None = None,
         **overrides: Any,
     ):
-        """``phantom``: a loaded :class:`Phantom`, or a name/path (then it overrides the
-        config's); other keyword arguments override fields of ``config``."""
+        """``phantom``: a loaded :class:`Phantom`, or a name/path/family (then it overrides
+        the config's); other keyword arguments override fields of ``config``."""
         if isinstance(phantom, str):
             overrides["phantom"], phantom = phantom, None
         elif isinstance(phantom, Phantom):
@@ -131,42 +151,88 @@ class BifurcationNavEnv(gym.Env):
             raise ConfigError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.config = config
         self.render_mode = render_mode
-        self.phantom = phantom or load_phantom(config.phantom)
-        self.sim = CatheterSim(self.phantom, config.catheter)
-        self.camera = Camera(self.phantom, config.camera)
         self.metadata = {**self.metadata, "render_fps": config.camera_fps}
         self.action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
         n = len(K.OBS_NAMES)
         # every field is normalised to about [-1, 1]; the insertion depth can reach a few route
         # lengths before the push limit ends the episode, so the bounds leave room
         self.observation_space = gym.spaces.Box(-10.0, 10.0, (n,), np.float32)
-        spec = self.camera.spec
+        self._camera_rng = np.random.default_rng(0)
+        # an anatomy family: a new anatomy per reset (the one of seed 0 until the first)
+        self.family = None
+        if phantom is None and families.is_family(config.phantom):
+            self.family = families.parse_family(config.phantom)
+        self.generated: families.Generated | None = None  # the current anatomy, if drawn
+        self._anatomies: OrderedDict[int, tuple] = OrderedDict()  # pool seed -> built parts
+        if self.family is not None:
+            self._draw_anatomy(self.family.phantom_seed(0))
+        else:
+            self.set_phantom(phantom or load_phantom(config.phantom))
+        self._clear_episode()
+
+    def set_phantom(self, phantom: Phantom) -> None:
+        """Run in ``phantom`` from the next reset on: the simulator, the camera's scene and
+        the perception's roadmap are built for it (the env's own anatomy draws use this)."""
+        self._use(phantom, CatheterSim(phantom, self.config.catheter), *self._build(phantom))
+
+    def _build(self, phantom: Phantom) -> tuple:
+        """The camera and the perceiver of ``phantom`` (the roadmap is found here)."""
+        config = self.config
+        camera = Camera(phantom, config.camera)
+        perceiver = None
+        if config.obs_mode == "image":
+            from cathlog.vision.perception import Perceiver
+
+            perceiver = Perceiver(
+                config.perception,
+                entry_px=camera.to_px(phantom.entry_point),
+                bend_px=config.catheter.bend_length_mm / camera.spec.mm_per_px,
+                vessel_mask=camera.vessel_mask,
+                acquire=self._reacquire,
+            )
+        return camera, perceiver
+
+    def _use(self, phantom: Phantom, sim: CatheterSim, camera: Camera, perceiver) -> None:
+        config = self.config
+        self.phantom, self.sim, self.camera, self.perceiver = phantom, sim, camera, perceiver
+        spec = camera.spec
         self._view = (
             config.view_x_px[0] * spec.width_px / 960.0,
             config.view_x_px[1] * spec.width_px / 960.0,
         )
-        self._target_px = self.camera.to_px(self.phantom.target_point)
-        self._route = set(self.phantom.route())
-        self._route_length = self.phantom.route_length()
+        self._target_px = camera.to_px(phantom.target_point)
+        self._route = set(phantom.route())
+        self._route_length = phantom.route_length()
         self._max_offset_px = config.catheter.max_offset_mm / spec.mm_per_px
-        self._camera_rng = np.random.default_rng(0)
-        self.perceiver = None
-        if config.obs_mode == "image":
-            from cathlog.vision.perception import Perceiver
+        self._phantom_info = phantom_info(phantom, self.generated)
 
-            self.perceiver = Perceiver(
-                config.perception,
-                entry_px=self.camera.to_px(self.phantom.entry_point),
-                bend_px=config.catheter.bend_length_mm / spec.mm_per_px,
-                vessel_mask=self.camera.vessel_mask,
-                acquire=self._reacquire,
-            )
-        self._clear_episode()
+    def _draw_anatomy(self, seed: int) -> None:
+        """Switch to the family's anatomy of ``seed`` (a pool's stay built, up to POOL_CACHE)."""
+        if self.generated is not None and self.generated.seed == seed:
+            return
+        cached = self._anatomies.get(seed)
+        if cached is None:
+            generated = families.generate(self.family.family, seed)
+            phantom = generated.phantom
+            sim = CatheterSim(phantom, self.config.catheter)
+            cached = (generated, sim, *self._build(phantom))
+            if self.family.pool:
+                self._anatomies[seed] = cached
+                while len(self._anatomies) > POOL_CACHE:
+                    self._anatomies.popitem(last=False)
+        else:
+            self._anatomies.move_to_end(seed)
+        self.generated = cached[0]
+        self._use(cached[0].phantom, *cached[1:])
 
     # --- Gymnasium API -----------------------------------------------------------------------
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
+        if self.family is not None:
+            # the anatomy follows the episode's seed; without one, the env's generator
+            episode_seed = seed if seed is not None else int(self.np_random.integers(2**62))
+            self._draw_anatomy(self.family.phantom_seed(episode_seed))
         angle = self.config.initial_angle_deg * (2 * self.np_random.random() - 1)
         self.sim.reset(math.radians(angle))
         # The camera gets its own stream, so that rendering or not never changes the physics.
@@ -430,4 +496,25 @@ class BifurcationNavEnv(gym.Env):
         info["branch_events"] = list(self.sim.state.events)
         info[K.INFO_EXECUTED_ACTION] = self._prev_action.copy()
         info["moves"] = self._step_moves
+        info[K.INFO_PHANTOM] = dict(self._phantom_info)  # a fresh dict: users keep infos
         return info
+
+
+def phantom_info(phantom: Phantom, generated: families.Generated | None = None) -> dict[str, Any]:
+    """What names an anatomy in ``info["phantom"]`` and the recordings: its name, where it
+    came from, the SHA-256 of its file and, for a generated one, what regenerates it (family,
+    seed, attempt, generator version; "" / -1 otherwise)."""
+    provenance = generated.provenance() if generated is not None else {}
+    if not provenance:  # a generated file loaded by path still says where it came from
+        provenance = {
+            k: v for k, v in (families.provenance_of(phantom) or {}).items() if k != "params"
+        }
+    return {
+        "name": phantom.name,
+        "path": phantom.path,
+        "sha256": hashlib.sha256(phantom.source.encode()).hexdigest(),
+        "family": str(provenance.get("family", "")),
+        "seed": int(provenance.get("seed", -1)),
+        "attempt": int(provenance.get("attempt", -1)),
+        "version": str(provenance.get("version", "")),
+    }
