@@ -29,6 +29,7 @@ VERBS: dict[str, tuple[str, str]] = {
     "record": ("cathlog.record.cli", "record episodes of a scripted policy to MCAP"),
     "recover": ("cathlog.record.recover_cli", "rewrite the complete episodes of a cut-off MCAP"),
     "convert": ("cathlog.datasets.cli", "convert MCAP recordings to a LeRobot dataset"),
+    "phantom": ("cathlog.control.phantom_verb", "generate phantoms of an anatomy family"),
 }
 
 

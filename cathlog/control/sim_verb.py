@@ -29,7 +29,9 @@ class SimConfig:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     d = SimConfig()
     parser.add_argument(
-        "--phantom", default=d.phantom, help="built-in name or JSON path (default: %(default)s)"
+        "--phantom",
+        default=d.phantom,
+        help="built-in name, JSON path or family:NAME[?pool=N] (default: %(default)s)",
     )
     parser.add_argument(
         "--episodes", type=int, default=d.episodes, help="number of episodes (default: %(default)s)"

@@ -30,7 +30,7 @@ class RecordConfig:
     policy: str = "heuristic"  # heuristic | random | expert | PATH.zip
     expert: str = "oracle"  # with --policy expert: who designates the poses (oracle | human)
     episodes: int = 10  # how many episodes to record
-    phantom: str = K.DEFAULT_PHANTOM  # built-in name or path to a cathlog.phantom/1 file
+    phantom: str = K.DEFAULT_PHANTOM  # built-in name, cathlog.phantom/1 path or family:NAME
     seed: int = 0  # episode i is reset with seed + i
     out: str = ""  # run folder; "" = recordings/record-<policy>-<phantom>-seed<seed>
     overwrite: bool = False  # replace an existing recording in the folder
@@ -59,7 +59,9 @@ class RecordConfig:
 
     @property
     def out_dir(self) -> Path:
-        name = Path(self.phantom).stem
+        from cathlog.sim.families import phantom_label
+
+        name = phantom_label(self.phantom)
         policy = Path(self.policy).stem
         return Path(self.out or f"recordings/record-{policy}-{name}-seed{self.seed}")
 
@@ -87,7 +89,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="with --policy expert: the scripted oracle, or a person at the terminal (human)",
     )
     parser.add_argument("--episodes", type=int, default=d.episodes, help="episodes to record")
-    parser.add_argument("--phantom", default=d.phantom, help="built-in name or JSON path")
+    parser.add_argument(
+        "--phantom", default=d.phantom, help="built-in name, JSON path or family:NAME[?pool=N]"
+    )
     parser.add_argument("--seed", type=int, default=d.seed, help="episode i uses seed+i")
     parser.add_argument("--out", default=d.out, help="run folder (default: under recordings/)")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing recording")

@@ -180,6 +180,39 @@ def read_attachment(path: str | os.PathLike[str], name: str) -> bytes:
     raise RecordingError(f"recording {path} has no attachment {name!r}; it has {names}")
 
 
+def read_episode_phantom(paths: PathsLike, episode: int) -> str:
+    """The text of the phantom file episode ``episode`` ran in: a generated anatomy's attachment
+    ``phantoms/<name>.json``, else the run's phantom attachment. Its SHA-256 is checked
+    against the one the episode's summary recorded (when it recorded one)."""
+    import hashlib
+
+    for path in recording_files(paths):
+        episodes = read_episodes(path)
+        rows = episodes[episodes["episode"] == episode] if len(episodes) else episodes
+        if not len(rows):
+            continue
+        row = rows.iloc[0]
+        info = read_info(path)
+        name = str(row.get("phantom", "") or "")
+        wanted = f"{s.ATTACH_PHANTOM_PREFIX}{name}.json"
+        if not name or wanted not in info.attachments:
+            wanted = info.metadata.get(s.META_RECORDING, {}).get(s.KEY_PHANTOM_FILE, "")
+        if not wanted or wanted not in info.attachments:
+            raise RecordingError(
+                f"recording {path}: episode {episode} ran in phantom {name or '?'!r}, whose "
+                "file is not attached (a recording made before phantoms were attached)"
+            )
+        text = read_attachment(path, wanted).decode()
+        sha = str(row.get("phantom_sha256", "") or "")
+        if sha and hashlib.sha256(text.encode()).hexdigest() != sha:
+            raise RecordingError(
+                f"recording {path}: the attachment {wanted!r} is not the phantom episode "
+                f"{episode} ran in (SHA-256 differs from its summary's {sha[:12]}...)"
+            )
+        return text
+    raise RecordingError(f"no episode {episode} in {[str(p) for p in recording_files(paths)]}")
+
+
 # --- tables ---------------------------------------------------------------------------------
 def _element_names(field_name: str, names: dict[str, tuple[str, ...]]) -> tuple[str, ...]:
     obs, act, sets = names[s.KEY_OBS_NAMES], names[s.KEY_ACTION_NAMES], names[s.KEY_FUZZY_SETS]

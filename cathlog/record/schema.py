@@ -119,6 +119,7 @@ VERSIONED_DISTRIBUTIONS: tuple[str, ...] = (
 MEDIA_JSON = "application/json"
 MEDIA_PNG = "image/png"
 ATTACH_EXPERT_PREFIX = "expert/"  # expert pose images: "expert/<name>.png"
+ATTACH_PHANTOM_PREFIX = "phantoms/"  # generated anatomies: "phantoms/<name>.json", once a file
 
 # --- names of repeated elements ------------------------------------------------------------
 FUZZY_SETS: tuple[str, ...] = ("NL", "NS", "Z", "PS", "PL")
@@ -246,6 +247,12 @@ _PROTO_SPEC: dict[str, tuple[tuple[int, str, str, bool], ...]] = {
         (11, "has_seed", "bool", False),
         (12, "final_observation", "float", True),
         (13, "target_distance_mm", "double", False),
+        (14, "phantom", "string", False),
+        (15, "phantom_sha256", "string", False),
+        (16, "phantom_family", "string", False),
+        (17, "phantom_seed", "int64", False),
+        (18, "phantom_attempt", "int64", False),
+        (19, "phantom_generator", "string", False),
     ),
 }
 
@@ -558,6 +565,15 @@ class EpisodeSummary(_Record):
     has_seed: bool = False
     final_observation: tuple[float, ...] = ()
     target_distance_mm: float = 0.0  # at the end, mm
+    # the anatomy the episode ran in (``info["phantom"]``): its name and the SHA-256 of its
+    # file; a generated one's file is attached as ``phantoms/<name>.json``, and the family,
+    # seed, attempt and generator version regenerate it ("" and -1 for a hand-made phantom)
+    phantom: str = ""
+    phantom_sha256: str = ""
+    phantom_family: str = ""
+    phantom_seed: int = -1
+    phantom_attempt: int = -1
+    phantom_generator: str = ""
 
 
 RECORD_TYPES: dict[str, type[_Record]] = {

@@ -78,6 +78,7 @@ class RecordEpisodes(gym.Wrapper):
         self._corrections = 0
         self._bifurcation_errors: list[s.BifurcationError] = []
         self._in_episode = False
+        self._phantom: dict[str, Any] = {}
 
     # --- Gymnasium API ---------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -87,6 +88,11 @@ class RecordEpisodes(gym.Wrapper):
         self._step, self._return, self._interventions, self._corrections = 0, 0.0, 0, 0
         self._bifurcation_errors: list[s.BifurcationError] = []
         self._in_episode = True
+        self._phantom = dict(info.get(K.INFO_PHANTOM) or {})
+        if self._phantom.get("family"):
+            # a generated anatomy: its file goes into the recording with the episode
+            base = self.env.unwrapped
+            self.recorder.attach_phantom(self._phantom["name"], base.phantom.source)
         self._record_state(obs, info)
         return obs, info
 
@@ -216,6 +222,19 @@ class RecordEpisodes(gym.Wrapper):
                 has_seed=self._seed is not None,
                 final_observation=_floats(obs),
                 target_distance_mm=float(info.get(K.INFO_TARGET_DISTANCE_MM, 0.0)),
+                **_phantom_fields(self._phantom),
             )
         )
         self._in_episode = False
+
+
+def _phantom_fields(phantom: dict[str, Any]) -> dict[str, Any]:
+    """The EpisodeSummary's phantom fields from the env's ``info["phantom"]``."""
+    return {
+        "phantom": str(phantom.get("name", "")),
+        "phantom_sha256": str(phantom.get("sha256", "")),
+        "phantom_family": str(phantom.get("family", "")),
+        "phantom_seed": int(phantom.get("seed", -1)),
+        "phantom_attempt": int(phantom.get("attempt", -1)),
+        "phantom_generator": str(phantom.get("version", "")),
+    }

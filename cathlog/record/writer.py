@@ -155,6 +155,7 @@ class Recorder:
         self._file_open = False
         self._closed = False
         self.paths: list[Path] = []  # every file written (or being written), in order
+        self._attached: set[tuple[int, str]] = set()  # (file index, attachment) written
         if episodes_per_file is not None:
             self._refuse_existing_split()
         # refused here, before a writer process starts; the process opens the file
@@ -303,6 +304,18 @@ class Recorder:
         """Attach a file to the current MCAP file (at the current run-clock time)."""
         self._ready()
         self._sink.submit("attachment", name, media_type, bytes(data), self._last_ns)
+
+    def attach_phantom(self, name: str, text: str) -> str:
+        """Attach a phantom file an episode runs in as ``phantoms/<name>.json``, once per MCAP
+        file (a split run attaches it again in each file that has an episode in it); returns
+        the attachment's name."""
+        self._ready()
+        attachment = f"{s.ATTACH_PHANTOM_PREFIX}{name}.json"
+        key = (self._file_index, attachment)
+        if key not in self._attached:
+            self._attached.add(key)
+            self.add_attachment(attachment, text.encode(), s.MEDIA_JSON)
+        return attachment
 
     def attach_image(self, name: str, image: np.ndarray) -> None:
         """Attach an image (e.g. an expert pose image) as PNG, named ``expert/<name>.png``."""

@@ -186,6 +186,21 @@ def parse_family(text: str) -> FamilySpec:
     return FamilySpec(name, pool, seed)
 
 
+def phantom_label(phantom: str) -> str:
+    """A file-name-safe label of a ``--phantom`` argument, for default output folders:
+    ``renal`` -> ``renal``, ``path/my.json`` -> ``my``, ``family:renal?pool=50`` ->
+    ``family-renal-pool50``."""
+    if not is_family(phantom):
+        from pathlib import Path
+
+        return Path(phantom).stem
+    spec = parse_family(phantom)
+    label = f"family-{spec.family}"
+    if spec.pool:
+        label += f"-pool{spec.pool}" + (f"-from{spec.pool_seed}" if spec.pool_seed else "")
+    return label
+
+
 def provenance_of(phantom: Phantom) -> dict | None:
     """The ``generator`` record of a generated phantom's file (family, seed, attempt,
     version, params), or None for a hand-made one."""
@@ -211,5 +226,6 @@ __all__ = [
     "generate",
     "is_family",
     "parse_family",
+    "phantom_label",
     "provenance_of",
 ]

@@ -1,0 +1,291 @@
+"""``cathlog phantom generate``: write solvable phantoms of an anatomy family.
+
+    cathlog phantom generate --family renal --seed 0 --count 50 --out phantoms/renal
+
+Seeds ``S, S+1, ...`` each give the family's anatomy of that seed (:func:`cathlog.sim.
+families.generate`: candidates redrawn until one passes the geometric checks), which is kept
+when the expert demonstrator solves it (:mod:`cathlog.control.solvable`: k of k episodes);
+an unsolvable one is rejected and the next seed drawn, until ``--count`` are written. So a
+file ``renal-000123.json`` is exactly what ``--phantom family:renal`` runs in an episode reset
+with seed 123. Beside the files: ``generate-config.json``, ``generate-report.json`` (per seed:
+geometric rejections, the expert's verdict, generation and check time) and ``sheet.png``, a
+contact sheet of the phantoms as the camera sees them with the junctions found in the image.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from cathlog.errors import ConfigError
+
+CONFIG_FILE = "generate-config.json"
+REPORT_FILE = "generate-report.json"
+SHEET_FILE = "sheet.png"
+CHECKS = ("expert", "geometry")
+SHEET_TILES = 24  # phantoms on the contact sheet at most
+
+
+@dataclass(frozen=True)
+class GenerateConfig:
+    family: str  # --family: renal | arch | bifurcation
+    out: str  # --out: the folder the phantom files are written to
+    seed: int = 0  # --seed: the first family seed tried
+    count: int = 1  # --count: phantoms to write
+    check: str = "expert"  # --check: expert (the demonstrator must solve it) | geometry only
+    check_episodes: int = 2  # --check-episodes: k of k demonstrator episodes must succeed
+    max_seeds: int = 0  # --max-seeds: seeds tried before giving up; 0 = 2 x count + 10
+    jobs: int = 1  # --jobs: worker processes for the expert check
+    overwrite: bool = False  # --overwrite: replace phantom files already in --out
+    sheet: bool = True  # --no-sheet turns off sheet.png
+
+    def __post_init__(self) -> None:
+        from cathlog.sim.families import FAMILIES
+
+        if self.family not in FAMILIES:
+            raise ConfigError(f"--family must be one of {', '.join(FAMILIES)}, got {self.family!r}")
+        if not self.out:
+            raise ConfigError("--out is required: the folder to write the phantom files to")
+        if self.seed < 0:
+            raise ConfigError(f"--seed must be >= 0, got {self.seed}")
+        if self.count < 1:
+            raise ConfigError(f"--count must be >= 1, got {self.count}")
+        if self.check not in CHECKS:
+            raise ConfigError(f"--check must be one of {', '.join(CHECKS)}, got {self.check!r}")
+        if self.check_episodes < 1:
+            raise ConfigError(f"--check-episodes must be >= 1, got {self.check_episodes}")
+        if self.max_seeds < 0 or (self.max_seeds and self.max_seeds < self.count):
+            raise ConfigError(f"--max-seeds must be 0 or >= --count, got {self.max_seeds}")
+        if self.jobs < 1:
+            raise ConfigError(f"--jobs must be >= 1, got {self.jobs}")
+
+    @property
+    def seeds_limit(self) -> int:
+        return self.max_seeds or 2 * self.count + 10
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from cathlog.sim.families import FAMILIES
+
+    d = GenerateConfig(family="renal", out="-")
+    parser.add_argument("--family", required=True, choices=list(FAMILIES), help="anatomy family")
+    parser.add_argument("--seed", type=int, default=d.seed, help="first seed (default: 0)")
+    parser.add_argument("--count", type=int, default=d.count, help="phantoms to write")
+    parser.add_argument("--out", required=True, help="folder for the phantom files")
+    parser.add_argument(
+        "--check",
+        default=d.check,
+        choices=CHECKS,
+        help="expert: keep only phantoms the demonstrator solves (default); geometry: skip it",
+    )
+    parser.add_argument(
+        "--check-episodes",
+        type=int,
+        default=d.check_episodes,
+        help="demonstrator episodes that must all succeed (default: %(default)s)",
+    )
+    parser.add_argument("--max-seeds", type=int, default=d.max_seeds, help="seeds tried at most")
+    parser.add_argument("--jobs", type=int, default=d.jobs, help="worker processes")
+    parser.add_argument("--overwrite", action="store_true", help="replace existing files")
+    parser.add_argument("--no-sheet", action="store_true", help="do not write sheet.png")
+
+
+def main(args: argparse.Namespace) -> int:
+    config = GenerateConfig(
+        family=args.family,
+        out=args.out,
+        seed=args.seed,
+        count=args.count,
+        check=args.check,
+        check_episodes=args.check_episodes,
+        max_seeds=args.max_seeds,
+        jobs=args.jobs,
+        overwrite=args.overwrite,
+        sheet=not args.no_sheet,
+    )
+    report = generate_phantoms(config)
+    t = report["totals"]
+    print(
+        f"wrote {t['accepted']} {config.family} phantoms to {config.out} from seeds "
+        f"{config.seed}..{t['last_seed']}: {t['expert_rejected']} rejected by the expert "
+        f"({t['expert_rejected_fraction']:.1%}), {t['geometric_rejections']} candidates redrawn "
+        f"by the geometric checks; {t['generate_ms_mean']:.0f} ms to generate a phantom, "
+        f"{t['check_s_mean']:.2f} s to check it"
+    )
+    return 0
+
+
+def _one(family: str, seed: int, check: str, episodes: int) -> dict:
+    """Generate and check one seed (in a worker process): plain values back."""
+    from cathlog.control.solvable import SolvableConfig, check_solvable
+    from cathlog.sim.families import generate
+
+    start = time.perf_counter()
+    g = generate(family, seed)
+    generate_s = time.perf_counter() - start
+    row = {
+        "seed": seed,
+        "name": g.phantom.name,
+        "attempt": g.attempt,
+        "geometric_rejections": [list(r) for r in g.rejected],
+        "generate_s": generate_s,
+        "text": g.text,
+        "solved": True,
+        "expert": None,
+        "check_s": 0.0,
+    }
+    if check == "expert":
+        v = check_solvable(g.phantom, SolvableConfig(episodes=episodes))
+        row.update(
+            solved=v.solved,
+            check_s=v.seconds,
+            expert={"successes": v.successes, "episodes": v.episodes, "failures": v.failures},
+        )
+    return row
+
+
+def _refuse_existing(config: GenerateConfig, out: Path) -> None:
+    existing = sorted(out.glob(f"{config.family}-*.json")) if out.is_dir() else []
+    if existing and not config.overwrite:
+        raise ConfigError(
+            f"--out {str(out)!r} already holds {config.family} phantoms ({existing[0].name}, "
+            "...); pass --overwrite to replace the files written now, or choose another --out"
+        )
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.partial-{os.getpid()}")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def generate_phantoms(config: GenerateConfig, *, progress: bool = True) -> dict:
+    """Write ``config.count`` phantoms to ``config.out``; returns the report (also written)."""
+    from cathlog.progress import progress as bar_of
+    from cathlog.sim.families import GENERATOR_VERSION
+
+    out = Path(config.out)
+    _refuse_existing(config, out)
+    out.mkdir(parents=True, exist_ok=True)
+    _write_atomic(out / CONFIG_FILE, json.dumps(asdict(config), indent=2) + "\n")
+    rows: list[dict] = []
+    accepted: list[dict] = []
+    seeds = iter(range(config.seed, config.seed + config.seeds_limit))
+    bar = bar_of(
+        total=config.count, desc=f"generate {config.family}", unit="ph", disable=not progress
+    )
+    pool = ProcessPoolExecutor(config.jobs) if config.jobs > 1 else None
+    try:
+        with bar:
+            while len(accepted) < config.count:
+                batch = [s for _, s in zip(range(max(1, config.jobs)), seeds, strict=False)]
+                if not batch:
+                    break
+                args = ([config.family] * len(batch), batch, [config.check] * len(batch))
+                args += ([config.check_episodes] * len(batch),)
+                results = list(pool.map(_one, *args) if pool else map(_one, *args))
+                for row in results:  # in seed order, so the kept set does not depend on --jobs
+                    if len(accepted) >= config.count:
+                        break
+                    text = row.pop("text")
+                    if row["solved"]:
+                        row["file"] = f"{config.family}-{row['seed']:06d}.json"
+                        _write_atomic(out / row["file"], text)
+                        accepted.append(row)
+                        bar.update(1)
+                    rows.append(row)
+                bar.set_postfix(rejected=len(rows) - len(accepted))
+    finally:
+        if pool is not None:
+            pool.shutdown()
+    if len(accepted) < config.count:
+        raise ConfigError(
+            f"only {len(accepted)} of {config.count} {config.family} phantoms were solvable in "
+            f"{config.seeds_limit} seeds from {config.seed}; raise --max-seeds"
+        )
+    report = _report(config, rows, GENERATOR_VERSION)
+    _write_atomic(out / REPORT_FILE, json.dumps(report, indent=2, default=str) + "\n")
+    if config.sheet:
+        from cathlog.sim.phantom import load_phantom
+
+        phantoms = [load_phantom(out / r["file"]) for r in accepted[:SHEET_TILES]]
+        import cv2
+
+        cv2.imwrite(str(out / SHEET_FILE), contact_sheet(phantoms))
+    return report
+
+
+def _report(config: GenerateConfig, rows: list[dict], version: str) -> dict:
+    kept = [r for r in rows if r["solved"]]
+    geometric = sum(r["attempt"] for r in rows)
+    return {
+        "config": asdict(config),
+        "generator": version,
+        "rule": (
+            f"kept when the demonstrator succeeds in {config.check_episodes} of "
+            f"{config.check_episodes} episodes (seeds 0..{config.check_episodes - 1})"
+            if config.check == "expert"
+            else "geometric checks only"
+        ),
+        "totals": {
+            "seeds": len(rows),
+            "accepted": len(kept),
+            "expert_rejected": len(rows) - len(kept),
+            "expert_rejected_fraction": (len(rows) - len(kept)) / max(1, len(rows)),
+            "geometric_rejections": geometric,
+            "geometric_rejected_fraction": geometric / max(1, geometric + len(rows)),
+            "generate_ms_mean": 1000 * float(np.mean([r["generate_s"] for r in rows])),
+            "check_s_mean": float(np.mean([r["check_s"] for r in rows])),
+            "last_seed": rows[-1]["seed"] if rows else config.seed,
+        },
+        "seeds": rows,
+    }
+
+
+# --- the contact sheet ------------------------------------------------------------------------
+
+
+def show_image(phantom, *, label: str = "") -> np.ndarray:
+    """(H, W, 3) BGR: the phantom as the camera sees it with the catheter inserted, the route
+    (green), the target's tolerance (red), the junctions found in the image (yellow rings)
+    and the file's branch points (blue dots)."""
+    import cv2
+
+    from cathlog.sim.env import BifurcationNavEnv
+
+    env = BifurcationNavEnv(phantom=phantom)
+    env.reset(seed=0)
+    img = cv2.cvtColor(env.frame().image, cv2.COLOR_GRAY2BGR)
+    cam = env.camera
+    for vid in phantom.route():
+        pts = np.round(cam.to_px(phantom.vessels[vid].pos[::8])).astype(np.int32)
+        cv2.polylines(img, [pts], False, (0, 170, 0), 2, cv2.LINE_AA)
+    tol_px = round(phantom.target.tolerance_mm / cam.spec.mm_per_px)
+    target = tuple(int(v) for v in np.round(cam.to_px(phantom.target_point)))
+    cv2.circle(img, target, tol_px, (0, 0, 230), 3, cv2.LINE_AA)
+    for p in phantom.bifurcation_points():
+        cv2.circle(img, tuple(int(v) for v in np.round(cam.to_px(p))), 6, (230, 80, 0), -1)
+    if env.perceiver is not None:
+        for p in np.asarray(env.perceiver.bifurcations_px, float).reshape(-1, 2):
+            cv2.circle(img, (int(p[0]), int(p[1])), 18, (0, 210, 230), 3, cv2.LINE_AA)
+    cv2.putText(img, label or phantom.name, (14, 40), cv2.FONT_HERSHEY_SIMPLEX, 1.2, (0, 0, 0), 3)
+    env.close()
+    return img
+
+
+def contact_sheet(phantoms, cols: int = 4, tile: tuple[int, int] = (480, 360)) -> np.ndarray:
+    """The phantoms' :func:`show_image` s in a grid (BGR, ``tile`` px each)."""
+    import cv2
+
+    tiles = [cv2.resize(show_image(p), tile, interpolation=cv2.INTER_AREA) for p in phantoms]
+    while len(tiles) % cols:
+        tiles.append(np.full_like(tiles[0], 255))
+    rows = [np.hstack(tiles[i : i + cols]) for i in range(0, len(tiles), cols)]
+    return np.vstack(rows)
