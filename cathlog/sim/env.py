@@ -189,6 +189,7 @@ class BifurcationNavEnv(gym.Env):
                 bend_px=config.catheter.bend_length_mm / camera.spec.mm_per_px,
                 vessel_mask=camera.vessel_mask,
                 acquire=self._reacquire,
+                roadmap=camera.roadmap() if config.perception.junctions == "roadmap" else None,
             )
         return camera, perceiver
 
