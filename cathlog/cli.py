@@ -30,6 +30,8 @@ VERBS: dict[str, tuple[str, str]] = {
     "recover": ("cathlog.record.recover_cli", "rewrite the complete episodes of a cut-off MCAP"),
     "convert": ("cathlog.datasets.cli", "convert MCAP recordings to a LeRobot dataset"),
     "phantom": ("cathlog.control.phantom_verb", "generate phantoms of an anatomy family"),
+    "train": ("cathlog.train.cli", "train one of the six algorithms; record every episode"),
+    "eval": ("cathlog.train.eval_cli", "evaluate a trained policy alone, on any phantom"),
 }
 
 

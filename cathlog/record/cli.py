@@ -106,6 +106,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def run_phantom_file(phantom: str) -> Path | None:
+    """The file to attach to a run's recording for a ``--phantom`` argument; None for an
+    anatomy family (each episode's anatomy is attached with the episode instead)."""
+    from cathlog.sim.families import is_family
+    from cathlog.sim.phantom import load_phantom
+
+    return None if is_family(phantom) else phantom_file(load_phantom(phantom).path)
+
+
 def phantom_file(phantom_path: str) -> Path | None:
     """The file a loaded phantom came from (built-ins live beside cathlog.sim)."""
     if phantom_path.startswith("builtin:"):
@@ -130,8 +139,12 @@ def run(config: RecordConfig, progress: bool = True) -> dict[str, object]:
     split = config.episodes_per_file or None
     path = out if split else out / RUN_FILE
     full_config = {"record": asdict(config), "env": asdict(env.config)}
-    # a checkpoint groups under its file's stem until training records its algorithm in it
-    algorithm = Path(config.policy).stem if config.policy.endswith(".zip") else config.policy
+    algorithm = config.policy
+    if config.policy.endswith(".zip"):
+        from cathlog.train.checkpoint import read_checkpoint_info
+
+        # the algorithm `cathlog train` wrote into the checkpoint (the learner for plain SB3)
+        algorithm = read_checkpoint_info(config.policy, flag="--policy").algorithm
     recorder = Recorder(
         path,
         config=full_config,
