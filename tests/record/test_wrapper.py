@@ -144,3 +144,36 @@ def test_sigkilled_recording_recovers_its_complete_episodes(tmp_path):
     assert episodes.episode.tolist() == list(range(report.episodes_kept))
     steps = reader.read_steps(report.destination)
     assert len(steps) == episodes.length.sum()
+
+
+def test_each_episode_names_its_anatomy_and_a_generated_one_is_attached(tmp_path):
+    from cathlog.sim.families import generate
+
+    path = tmp_path / "run.mcap"
+    with Recorder(path, seed=0) as rec:
+        env = RecordEpisodes(BifurcationNavEnv(phantom="family:renal", obs_mode="privileged"), rec)
+        _run(env, episodes=3, seed=5)
+        env.reset(seed=5)  # the same anatomy again: attached once
+        env.step(np.array([1.0, 0.0]))
+    episodes = reader.read_episodes(path)
+    assert episodes.phantom.tolist()[:3] == ["renal-5", "renal-6", "renal-7"]
+    assert episodes.phantom_family.tolist()[:3] == ["renal"] * 3
+    assert episodes.phantom_seed.tolist()[:3] == [5, 6, 7]
+    assert (episodes.phantom_attempt >= 0).all() and episodes.phantom_generator.str.len().all()
+    attached = [a for a in reader.read_info(path).attachments if a.startswith("phantoms/")]
+    assert attached == ["phantoms/renal-5.json", "phantoms/renal-6.json", "phantoms/renal-7.json"]
+    assert reader.read_episode_phantom(path, 1) == generate("renal", 6).text
+
+
+def test_a_hand_made_phantom_is_named_by_its_hash(tmp_path):
+    import hashlib
+
+    from cathlog.sim.phantom import load_phantom
+
+    path = tmp_path / "run.mcap"
+    with Recorder(path, seed=0) as rec:
+        _run(RecordEpisodes(BifurcationNavEnv(obs_mode="privileged"), rec), episodes=1)
+    e = reader.read_episodes(path)
+    text = load_phantom("renal").source
+    assert e.phantom[0] == "renal" and e.phantom_family[0] == "" and e.phantom_seed[0] == -1
+    assert e.phantom_sha256[0] == hashlib.sha256(text.encode()).hexdigest()
