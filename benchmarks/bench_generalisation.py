@@ -93,12 +93,13 @@ def run_job(job: dict) -> dict:
         "eval": {},
     }
     wall1 = time.monotonic()
-    for phantom in job["eval"]:
+    for item in job["eval"]:
+        phantom, _, n = item.partition("=")
         e = evaluate(
             EvalConfig(
                 checkpoint=str(result.out),
                 phantom=phantom,
-                episodes=job["eval_episodes"],
+                episodes=int(n) if n else job["eval_episodes"],
                 overwrite=True,
                 progress=False,
             )
@@ -174,7 +175,9 @@ def main() -> int:
     p.add_argument("--episodes", type=int, default=300)
     p.add_argument("--train", default="family:renal", help="training phantoms, comma-separated")
     p.add_argument("--expert-data", default="", help="PHANTOM=DIR,... (GAIL's expert data)")
-    p.add_argument("--eval", default=",".join(EVAL), help="evaluation phantoms")
+    p.add_argument(
+        "--eval", default=",".join(EVAL), help="evaluation phantoms, PHANTOM[=EPISODES],..."
+    )
     p.add_argument("--eval-episodes", type=int, default=50)
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--out", default="recordings/bench-generalisation")
@@ -185,6 +188,7 @@ def main() -> int:
 
     expert = _expert_data(args.expert_data)
     evals = tuple(x for x in args.eval.split(",") if x)
+    names = tuple(x.partition("=")[0] for x in evals)
     jobs = []
     for seed in _seeds(args.seeds):
         for train_phantom in args.train.split(","):
@@ -222,7 +226,7 @@ def main() -> int:
         sink.close()
     print(f"\n{len(rows)} runs in {time.monotonic() - start:.0f} s wall, {args.workers} workers")
     print(os.popen("uptime").read().strip())
-    print_study(rows, evals)
+    print_study(rows, names)
     return 0
 
 
