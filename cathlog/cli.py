@@ -29,9 +29,21 @@ VERBS: dict[str, tuple[str, str]] = {
     "record": ("cathlog.record.cli", "record episodes of a scripted policy to MCAP"),
     "recover": ("cathlog.record.recover_cli", "rewrite the complete episodes of a cut-off MCAP"),
     "convert": ("cathlog.datasets.cli", "convert MCAP recordings to a LeRobot dataset"),
-    "phantom": ("cathlog.control.phantom_verb", "generate phantoms of an anatomy family"),
     "train": ("cathlog.train.cli", "train one of the six algorithms; record every episode"),
     "eval": ("cathlog.train.eval_cli", "evaluate a trained policy alone, on any phantom"),
+    "report": (
+        "cathlog.analysis.report_cli",
+        "Table I, significance tests, figures and a rerun overview from recordings",
+    ),
+    "view": ("cathlog.analysis.view_cli", "one recording's episodes as a rerun .rrd (--spawn)"),
+    "replay": (
+        "cathlog.replay.cli",
+        "re-run a recording's episodes, perception or corrections and compare",
+    ),
+    "phantom": (
+        "cathlog.sim.phantom_cli",
+        "list the built-in phantoms, draw one, generate anatomy families",
+    ),
 }
 
 

@@ -9,7 +9,8 @@ an unsolvable one is rejected and the next seed drawn, until ``--count`` are wri
 file ``renal-000123.json`` is exactly what ``--phantom family:renal`` runs in an episode reset
 with seed 123. Beside the files: ``generate-config.json``, ``generate-report.json`` (per seed:
 geometric rejections, the expert's verdict, generation and check time) and ``sheet.png``, a
-contact sheet of the phantoms as the camera sees them with the junctions found in the image.
+contact sheet of the phantoms as ``cathlog phantom show`` draws them (the camera's view, the
+file's branch points beside the junctions found in the image).
 """
 
 from __future__ import annotations
@@ -252,32 +253,14 @@ def _report(config: GenerateConfig, rows: list[dict], version: str) -> dict:
 # --- the contact sheet ------------------------------------------------------------------------
 
 
-def show_image(phantom, *, label: str = "") -> np.ndarray:
-    """(H, W, 3) BGR: the phantom as the camera sees it with the catheter inserted, the route
-    (green), the target's tolerance (red), the junctions found in the image (yellow rings)
-    and the file's branch points (blue dots)."""
-    import cv2
+def show_image(phantom) -> np.ndarray:
+    """(H, W, 3) BGR: the camera panel of ``cathlog phantom show`` (vessel ids, the file's
+    branch points beside the junctions found in the image, entry and target)."""
+    from cathlog.sim.phantom_view import draw_phantom, inspect_phantom
 
-    from cathlog.sim.env import BifurcationNavEnv
-
-    env = BifurcationNavEnv(phantom=phantom)
-    env.reset(seed=0)
-    img = cv2.cvtColor(env.frame().image, cv2.COLOR_GRAY2BGR)
-    cam = env.camera
-    for vid in phantom.route():
-        pts = np.round(cam.to_px(phantom.vessels[vid].pos[::8])).astype(np.int32)
-        cv2.polylines(img, [pts], False, (0, 170, 0), 2, cv2.LINE_AA)
-    tol_px = round(phantom.target.tolerance_mm / cam.spec.mm_per_px)
-    target = tuple(int(v) for v in np.round(cam.to_px(phantom.target_point)))
-    cv2.circle(img, target, tol_px, (0, 0, 230), 3, cv2.LINE_AA)
-    for p in phantom.bifurcation_points():
-        cv2.circle(img, tuple(int(v) for v in np.round(cam.to_px(p))), 6, (230, 80, 0), -1)
-    if env.perceiver is not None:
-        for p in np.asarray(env.perceiver.bifurcations_px, float).reshape(-1, 2):
-            cv2.circle(img, (int(p[0]), int(p[1])), 18, (0, 210, 230), 3, cv2.LINE_AA)
-    cv2.putText(img, label or phantom.name, (14, 40), cv2.FONT_HERSHEY_SIMPLEX, 1.2, (0, 0, 0), 3)
-    env.close()
-    return img
+    view = inspect_phantom(phantom)
+    spec = view.camera.spec
+    return draw_phantom(view)[: spec.height_px, : spec.width_px]
 
 
 def contact_sheet(phantoms, cols: int = 4, tile: tuple[int, int] = (480, 360)) -> np.ndarray:
