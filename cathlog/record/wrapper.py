@@ -92,10 +92,10 @@ class RecordEpisodes(gym.Wrapper):
         self._bifurcation_errors: list[s.BifurcationError] = []
         self._in_episode = True
         self._phantom = dict(info.get(K.INFO_PHANTOM) or {})
-        if self._phantom.get("family"):
+        attach = getattr(self.recorder, "attach_phantom", None)  # (a replay's capture has none)
+        if self._phantom.get("family") and attach is not None:
             # a generated anatomy: its file goes into the recording with the episode
-            base = self.env.unwrapped
-            self.recorder.attach_phantom(self._phantom["name"], base.phantom.source)
+            attach(self._phantom["name"], self.env.unwrapped.phantom.source)
         self._record_state(obs, info)
         return obs, info
 

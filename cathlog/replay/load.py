@@ -117,7 +117,8 @@ def _ranges(values: list[int]) -> str:
 def source_phantom(source: Source, override: str | None = None):
     """The phantom the recording ran in: its attachment (what it ran in, even if a built-in
     phantom changed since), else the config's name or path; ``override`` (``--phantom``)
-    replaces both."""
+    replaces both. None for an anatomy family (``family:renal``): the env regenerates each
+    episode's anatomy from its seed."""
     from cathlog.sim.phantom import load_phantom, parse_phantom
 
     if override:
@@ -135,6 +136,8 @@ def source_phantom(source: Source, override: str | None = None):
                 "that version, or pass --phantom PATH with a phantom file this cathlog reads"
             ) from err
     configured = str(source.config.get("env", {}).get("phantom", ""))
+    if configured.startswith("family:") and "pool=1" not in configured:
+        return None  # an anatomy family: the env draws each episode's anatomy from its seed
     if not configured:
         raise ReplayError(
             f"recording {source.path} has no phantom attachment and its config names none; "
@@ -202,7 +205,7 @@ def env_config(source: Source, phantom):
             "written by `cathlog record` or the trainer, so its episodes cannot be rebuilt"
         )
     config = from_dict(EnvConfig, source.config["env"], "env")
-    return dataclasses.replace(config, phantom=phantom.path)
+    return config if phantom is None else dataclasses.replace(config, phantom=phantom.path)
 
 
 def frame_every(source: Source) -> int:

@@ -138,3 +138,21 @@ def test_nested_records_compare_field_by_field_and_nan_equals_nan():
     assert compare_values("errors", (a,), (a,), 4, found) > 3 and found == []
     compare_values("errors", (a,), (b,), 4, found)
     assert [(d.field, d.size) for d in found] == [("errors.0.e_rot_deg", 0.5)]
+
+
+def test_a_family_recording_replays_each_episode_in_its_own_anatomy(tmp_path):
+    from tests.replay.conftest import record
+
+    path = record(
+        tmp_path,
+        policy="heuristic",
+        episodes=2,
+        phantom="family:bifurcation",
+        seed=8,
+        frame_every=0,
+    )
+    source = load.open_source(path)
+    results = actions.replay_actions(source, [0, 1])
+    assert [r.verdict for r in results] == ["identical", "identical"]
+    names = reader.read_episodes(path).phantom.tolist()
+    assert names == ["bifurcation-8", "bifurcation-9"]
