@@ -34,7 +34,8 @@ through the same :class:`Pose2D` (see :meth:`BifurcationNavEnv.observe`).
 (``family:renal``, ``family:renal?pool=50``; :mod:`cathlog.sim.families`): then every
 ``reset(seed=s)`` runs in the family's anatomy of seed ``s`` (a pool's: seed ``K + s mod N``),
 so episode i of a run is reproducible, and ``cathlog phantom generate --seed s`` writes the
-same file. A reset without a seed draws the family seed from the env's generator. Perception
+same file. A reset without a seed draws the family seed from ``np_random`` first (the one
+extra draw a family makes on the physics stream; seeded resets make none). Perception
 finds the roadmap's junctions anew for every anatomy. ``info["phantom"]`` (reset and step)
 names the anatomy: name, path, SHA-256 of its file and, when generated, the family, seed,
 attempt and generator version that regenerate it.
