@@ -178,3 +178,19 @@ def test_a_loaded_generated_phantom_names_its_family_in_the_config():
     again = BifurcationNavEnv(phantom=env.config.phantom, obs_mode="privileged", camera=TINY)
     again.reset(seed=99)
     assert again.phantom.source == g.text
+
+
+def test_load_phantom_reads_one_generated_anatomy_and_refuses_a_whole_family():
+    from cathlog.sim.phantom import load_phantom
+
+    assert load_phantom("family:arch?pool=1&seed=4").source == families.generate("arch", 4).text
+    with pytest.raises(PhantomError, match=r"pool=1&seed=S"):
+        load_phantom("family:arch")
+
+
+def test_phantom_show_draws_a_generated_anatomy(tmp_path, capsys):
+    from cathlog.cli import main
+
+    out = tmp_path / "renal-3.png"
+    assert main(["phantom", "show", "family:renal?pool=1&seed=3", "--out", str(out)]) == 0
+    assert out.stat().st_size > 0 and "renal-3" in capsys.readouterr().out
