@@ -180,8 +180,9 @@ class BifurcationNavEnv(gym.Env):
         self._clear_episode()
 
     def set_phantom(self, phantom: Phantom) -> None:
-        """Run in ``phantom`` from the next reset on: the simulator, the camera's scene and
-        the perception's roadmap are built for it (the env's own anatomy draws use this)."""
+        """Run in ``phantom`` from the next reset on (the simulator, the camera's scene and the
+        perception's roadmap are built for it); an env on a family stops drawing anatomies."""
+        self.family, self.generated = None, None
         self._use(phantom, CatheterSim(phantom, self.config.catheter), *self._build(phantom))
 
     def _build(self, phantom: Phantom) -> tuple:
