@@ -196,19 +196,31 @@ def main() -> None:
     parser.add_argument("--families", default="renal,arch,bifurcation")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--reset-rounds", type=int, default=10)
-    parser.add_argument("--json", default="", help="write every row to this JSON file")
+    parser.add_argument(
+        "--json", default="", help="write every row to this JSON file (and FILE.jsonl as they come)"
+    )
     args = parser.parse_args()
     families = args.families.split(",")
     load0 = os.getloadavg()
     jobs = [(f, s) for f in families for s in range(args.phantoms)]
+    rows = []
+    sink = open(f"{args.json}l", "w") if args.json else None
     with ProcessPoolExecutor(args.workers) as pool:
-        rows = list(pool.map(run_phantom, *zip(*jobs, strict=True), chunksize=4))
+        for row in pool.map(run_phantom, *zip(*jobs, strict=True), chunksize=2):
+            rows.append(row)
+            if sink:  # every row as it arrives, so a cut-off run keeps what it measured
+                sink.write(json.dumps(row, default=str) + "\n")
+                sink.flush()
+            if len(rows) % 10 == 0:
+                print(f"{len(rows)}/{len(jobs)} phantoms measured", flush=True)
         rounds = [args.reset_rounds] * len(families)
         costs = dict(zip(families, pool.map(reset_cost, families, rounds), strict=True))
     load1 = os.getloadavg()
     print_tables(
         rows, costs, (tuple(round(x, 1) for x in load0), tuple(round(x, 1) for x in load1))
     )
+    if sink:
+        sink.close()
     if args.json:
         Path(args.json).write_text(
             json.dumps({"rows": rows, "reset": costs}, indent=1, default=str)
