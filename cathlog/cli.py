@@ -40,7 +40,7 @@ VERBS: dict[str, tuple[str, str]] = {
     ),
     "phantom": (
         "cathlog.sim.phantom_cli",
-        "list the built-in phantoms; draw one with its junctions",
+        "list the built-in phantoms, draw one, generate anatomy families",
     ),
     "train": ("cathlog.train.cli", "train one of the six algorithms; record every episode"),
     "eval": ("cathlog.train.eval_cli", "evaluate a trained policy alone, on any phantom"),

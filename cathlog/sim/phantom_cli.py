@@ -5,6 +5,7 @@ phantom families adds itself there):
 
     cathlog phantom list                        # the built-ins, one line each
     cathlog phantom show NAME|PATH --out FILE.png
+    cathlog phantom generate --family renal --seed 0 --count 50 --out DIR
 
 ``show`` draws the phantom as the camera sees it and as its contrast roadmap, with the vessel
 ids, the file's branch points beside the junctions the perception finds in the image, the entry
@@ -43,7 +44,11 @@ def _add_list(parser: argparse.ArgumentParser) -> None:
 
 
 def _add_show(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("phantom", help="built-in name or path to a cathlog.phantom/1 JSON file")
+    parser.add_argument(
+        "phantom",
+        help="built-in name, path to a cathlog.phantom/1 JSON file, or one generated anatomy "
+        "(family:renal?pool=1&seed=S)",
+    )
     parser.add_argument("--out", required=True, help="the PNG to write, e.g. phantom.png")
 
 
@@ -107,6 +112,19 @@ def run_show(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_generate(parser: argparse.ArgumentParser) -> None:
+    # the generator's verb runs the expert demonstrator: it lives in cathlog.control
+    from cathlog.control.phantom_generate import add_arguments
+
+    add_arguments(parser)
+
+
+def run_generate(args: argparse.Namespace) -> int:
+    from cathlog.control.phantom_generate import main
+
+    return main(args)
+
+
 # subcommand -> (help, add its flags, run it)
 SUBCOMMANDS: dict[str, tuple[str, Callable, Callable]] = {
     "list": ("list the built-in phantoms, one line each", _add_list, run_list),
@@ -114,6 +132,11 @@ SUBCOMMANDS: dict[str, tuple[str, Callable, Callable]] = {
         "draw a phantom as the camera sees it, with its junctions found in the image",
         _add_show,
         run_show,
+    ),
+    "generate": (
+        "write solvable phantoms of an anatomy family (renal, arch, bifurcation)",
+        _add_generate,
+        run_generate,
     ),
 }
 

@@ -28,7 +28,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--episodes", type=int, default=d.episodes, help="training episodes")
     parser.add_argument("--seed", type=int, default=d.seed, help="the run's seed")
-    parser.add_argument("--phantom", default=K.DEFAULT_PHANTOM, help="built-in name or JSON path")
+    parser.add_argument(
+        "--phantom",
+        default=K.DEFAULT_PHANTOM,
+        help="built-in name, JSON path or family:NAME[?pool=N] (a new anatomy per episode)",
+    )
     parser.add_argument(
         "--obs-mode",
         default=EnvConfig().obs_mode,

@@ -23,6 +23,7 @@ from typing import Any
 from cathlog import constants as K
 from cathlog.errors import ConfigError
 from cathlog.sim.env import EnvConfig
+from cathlog.sim.families import phantom_label
 from cathlog.train.algorithms import get_algorithm
 
 # Training episode i of the run with seed S is reset with seed S * TRAIN_SEED_STRIDE + i, so
@@ -179,7 +180,8 @@ class TrainConfig:
         """One run folder per phantom, algorithm and seed."""
         if self.out:
             return Path(self.out)
-        return Path("recordings/train") / Path(self.phantom).stem / self.algo / f"seed{self.seed}"
+        label = phantom_label(self.phantom)
+        return Path("recordings/train") / label / self.algo / f"seed{self.seed}"
 
     def episode_seed(self, episode: int) -> int:
         """The reset seed of training episode ``episode``."""
@@ -297,4 +299,7 @@ def apply_overrides(config: TrainConfig, assignments: list[str]) -> TrainConfig:
     return train_config_from_dict(data)
 
 
-PHANTOM_HINT = f"a built-in name ({K.DEFAULT_PHANTOM}, arch, tortuous) or a phantom file"
+PHANTOM_HINT = (
+    f"a built-in name ({K.DEFAULT_PHANTOM}, arch, tortuous), a phantom file or an anatomy "
+    "family (family:renal, family:renal?pool=50)"
+)

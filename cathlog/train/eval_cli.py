@@ -24,7 +24,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--checkpoint", required=True, help="a checkpoint .zip or a `cathlog train` run folder"
     )
     parser.add_argument(
-        "--phantom", default=_D.phantom, help="built-in name or JSON path (default: training's)"
+        "--phantom",
+        default=_D.phantom,
+        help="built-in name, JSON path or family:NAME[?pool=N] (default: training's)",
     )
     parser.add_argument("--episodes", type=int, default=_D.episodes, help="(default: %(default)s)")
     parser.add_argument(

@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from cathlog.errors import ConfigError
+from cathlog.sim.families import phantom_label
 from cathlog.train.config import EvalConfig, TrainConfig, train_config_from_dict
 from cathlog.train.run import EPISODES_FILE, _write_episodes, write_json_atomic
 
@@ -90,7 +91,7 @@ def default_out(config: EvalConfig, checkpoint: Path, phantom: str) -> Path:
     ``recordings/eval/``."""
     if config.out:
         return Path(config.out)
-    name = f"{Path(phantom).stem}-seed{config.seed}"
+    name = f"{phantom_label(phantom)}-seed{config.seed}"
     if checkpoint.parent.name == "checkpoints":
         stem = "" if checkpoint.name == "final.zip" else f"-{checkpoint.stem}"
         return checkpoint.parent.parent / "eval" / f"{name}{stem}"
@@ -117,9 +118,8 @@ def evaluate(config: EvalConfig) -> EvalResult:
     from cathlog.control.rollout import run_episode
     from cathlog.progress import progress
     from cathlog.record import schema as s
-    from cathlog.record.cli import phantom_file
+    from cathlog.record.cli import run_phantom_file
     from cathlog.record.writer import Recorder
-    from cathlog.sim.phantom import load_phantom
     from cathlog.train.checkpoint import load_checkpoint
     from cathlog.train.envs import make_train_env
 
@@ -152,7 +152,7 @@ def evaluate(config: EvalConfig) -> EvalResult:
         config=full,
         seed=train_config.seed,
         run=run,
-        phantom=phantom_file(load_phantom(phantom).path),
+        phantom=run_phantom_file(phantom),
         overwrite=config.overwrite,
         compression="none" if config.frame_every else "zstd",
     )
@@ -160,7 +160,7 @@ def evaluate(config: EvalConfig) -> EvalResult:
     rows = []
     bar = progress(
         total=config.episodes,
-        desc=f"eval {ckpt.info.algorithm} on {Path(phantom).stem}",
+        desc=f"eval {ckpt.info.algorithm} on {phantom_label(phantom)}",
         unit="ep",
         disable=not config.progress,
     )

@@ -93,9 +93,9 @@ def write_json_atomic(path: Path, data: Any) -> None:
     os.replace(tmp, path)
 
 
-def _recorder(config: TrainConfig, out: Path, phantom_path: str):
+def _recorder(config: TrainConfig, out: Path, phantom: str):
     from cathlog.record import schema as s
-    from cathlog.record.cli import phantom_file
+    from cathlog.record.cli import run_phantom_file
     from cathlog.record.writer import Recorder
 
     run = {
@@ -113,7 +113,7 @@ def _recorder(config: TrainConfig, out: Path, phantom_path: str):
         config={"train": config.to_dict()},
         seed=config.seed,
         run=run,
-        phantom=phantom_file(phantom_path),
+        phantom=run_phantom_file(phantom),
         overwrite=config.overwrite,
         # frames are nearly incompressible sensor noise; everything else compresses well
         compression="none" if config.frame_every else "zstd",
@@ -199,7 +199,6 @@ def train(config: TrainConfig, *, expert: ExpertData | None = None) -> TrainResu
     from stable_baselines3.common.callbacks import CallbackList, StopTrainingOnMaxEpisodes
 
     from cathlog.progress import progress
-    from cathlog.sim.phantom import load_phantom
     from cathlog.train.callbacks import EpisodeLog
     from cathlog.train.checkpoint import FINAL_NAME, save_checkpoint
     from cathlog.train.envs import make_train_env
@@ -220,7 +219,7 @@ def train(config: TrainConfig, *, expert: ExpertData | None = None) -> TrainResu
         unit="ep",
         disable=not config.progress,
     )
-    recorder = _recorder(config, out, load_phantom(config.phantom).path)
+    recorder = _recorder(config, out, config.phantom)
     with recorder, bar:
         env = make_train_env(config, clock=clock, recorder=recorder)
         model = build_model(config, env, expert if spec.needs_expert_data else None, clock)
