@@ -38,6 +38,8 @@ VERBS: dict[str, tuple[str, str]] = {
         "cathlog.replay.cli",
         "re-run a recording's episodes, perception or corrections and compare",
     ),
+    "train": ("cathlog.train.cli", "train one of the six algorithms; record every episode"),
+    "eval": ("cathlog.train.eval_cli", "evaluate a trained policy alone, on any phantom"),
 }
 
 

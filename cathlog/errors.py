@@ -42,3 +42,7 @@ class ReplayError(RecordingError):
 
 class DatasetError(CathlogError):
     """A LeRobot dataset that cannot be written or loaded (exists, not cathlog's, mismatched)."""
+
+
+class ExpertDataError(DatasetError):
+    """An expert dataset that cannot feed GAIL or a warm start (missing, mismatched, empty)."""

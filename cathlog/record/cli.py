@@ -142,8 +142,12 @@ def run(config: RecordConfig, progress: bool = True) -> dict[str, object]:
     path = out if split else out / RUN_FILE
     acting, policy = _acting(config, env, out)
     full_config = {"record": asdict(config), "env": asdict(env.config), **_loop_config(acting)}
-    # a checkpoint groups under its file's stem until training records its algorithm in it
-    algorithm = Path(config.policy).stem if config.policy.endswith(".zip") else config.policy
+    algorithm = config.policy
+    if config.policy.endswith(".zip"):
+        from cathlog.train.checkpoint import read_checkpoint_info
+
+        # the algorithm `cathlog train` wrote into the checkpoint (the learner for plain SB3)
+        algorithm = read_checkpoint_info(config.policy, flag="--policy").algorithm
     recorder = Recorder(
         path,
         config=full_config,
