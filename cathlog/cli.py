@@ -40,6 +40,10 @@ VERBS: dict[str, tuple[str, str]] = {
     ),
     "train": ("cathlog.train.cli", "train one of the six algorithms; record every episode"),
     "eval": ("cathlog.train.eval_cli", "evaluate a trained policy alone, on any phantom"),
+    "experiment": (
+        "cathlog.experiment.cli",
+        "the whole study: demonstrations, dataset, training, evaluation, report (resumable)",
+    ),
 }
 
 

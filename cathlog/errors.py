@@ -46,3 +46,8 @@ class DatasetError(CathlogError):
 
 class ExpertDataError(DatasetError):
     """An expert dataset that cannot feed GAIL or a warm start (missing, mismatched, empty)."""
+
+
+class ExperimentError(CathlogError):
+    """A study that cannot run as asked: its output folder holds another plan or another
+    study is running in it, a run failed, or a cluster node cannot reach the study folder."""

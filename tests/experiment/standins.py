@@ -1,0 +1,57 @@
+"""Stand-in task functions for the backends (importable by spawned and Ray workers)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+from pathlib import Path
+
+from cathlog.errors import ConfigError
+from cathlog.experiment.tasks import TaskCall, execute_task
+
+
+def whoami(payload):
+    """(pid, torch threads, payload), after a short wait so that two jobs overlap."""
+    import torch
+
+    time.sleep(0.5)
+    return os.getpid(), torch.get_num_threads(), payload
+
+
+def refuse(payload):
+    raise ConfigError(f"--thing {payload!r} is not a thing; pass a thing")
+
+
+def die_once(payload):
+    """SIGKILL this process the first time (``payload``: a path that remembers it)."""
+    flag = Path(payload)
+    if not flag.exists():
+        flag.write_text(str(os.getpid()))
+        os.kill(os.getpid(), signal.SIGKILL)
+        time.sleep(10)
+    return "second attempt"
+
+
+def die_always(payload):
+    os.kill(os.getpid(), signal.SIGKILL)
+    time.sleep(10)
+
+
+def slow_evals(call: TaskCall):
+    """Evaluations wait 60 s first, so an interrupt finds one in flight."""
+    if call.task["kind"] == "eval":
+        time.sleep(60)
+    return execute_task(call)
+
+
+def die_on_sac_eil(call: TaskCall):
+    """The sac-eil run's worker is killed once it has started writing."""
+    if "sac-eil" in call.task["id"]:
+        root = Path(call.root)
+        folder = root / call.task["id"]
+        folder.mkdir(parents=True)
+        (folder / "train.mcap").write_bytes(b"half a recording")
+        os.kill(os.getpid(), signal.SIGKILL)
+        time.sleep(10)
+    return execute_task(call)
