@@ -16,7 +16,7 @@ $(STAMP): pyproject.toml
 	@touch $(STAMP)
 
 demo: $(STAMP)
-	$(VENV)/bin/cathlog demo
+	$(VENV)/bin/cathlog experiment --profile quick
 
 test: $(STAMP)
 	$(VENV)/bin/python -m pytest

@@ -23,7 +23,7 @@ VERBS: dict[str, tuple[str, str]] = {
         "cathlog.control.sim_verb",
         "run episodes of a policy in a phantom and print each outcome",
     ),
-    "demo": ("cathlog.demo", "the default job: episodes in the default phantom, frames as PNG"),
+    "demo": ("cathlog.demo", "a small demo: demonstrator episodes, read back, frames as PNG"),
     "bench": ("cathlog.bench", "measure speeds and print side-by-side ratios"),
     "vision": ("cathlog.vision.cli", "train the U-Net on simulator frames; measure perception"),
     "record": ("cathlog.record.cli", "record episodes of a scripted policy to MCAP"),

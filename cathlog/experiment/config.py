@@ -110,7 +110,11 @@ class ExperimentConfig:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "algos", _tuple(self.algos))
-        object.__setattr__(self, "eval_phantoms", _tuple(self.eval_phantoms))
+        # a phantom file by its absolute path: the workers (a Ray node too) may run elsewhere
+        object.__setattr__(self, "phantom", _absolute(str(self.phantom)))
+        object.__setattr__(
+            self, "eval_phantoms", tuple(_absolute(p) for p in _tuple(self.eval_phantoms))
+        )
         object.__setattr__(self, "train_set", _tuple(self.train_set))
         object.__setattr__(self, "env_set", _tuple(self.env_set))
         if self.profile not in PROFILES:
@@ -191,6 +195,11 @@ class ExperimentConfig:
 
     def to_dict(self) -> dict[str, Any]:
         return json.loads(json.dumps(dataclasses.asdict(self)))
+
+
+def _absolute(phantom: str) -> str:
+    path = Path(phantom)
+    return str(path.resolve()) if phantom and path.is_file() else phantom
 
 
 def _tuple(value: Any) -> tuple[str, ...]:

@@ -338,23 +338,24 @@ def run_experiment(
         resuming = prepare_study(root, plan, config.overwrite)
         write_json_atomic(root / CONFIG_FILE, config.to_dict())
         study = _Study(root, plan, config, say=None)
+        remaining = study.remaining_weight()
         bar = progress(
-            total=max(1, study.remaining_weight()),
+            total=max(1, remaining),
             desc="experiment",
             unit="ep",
             stream=stream,
-            disable=not config.progress,
+            disable=not config.progress or remaining == 0,  # nothing to run: no bar
         )
 
         def say(text: str) -> None:
             if not config.progress:
                 return
-            if hasattr(bar, "fp"):  # tqdm: print above the bar
+            if hasattr(bar, "fp") and not bar.disable:  # tqdm: print above the bar
                 from tqdm import tqdm
 
                 tqdm.write(text, file=stream)
             else:
-                bar.write(text)
+                print(text, file=stream, flush=True)
 
         study.say = say
         kept = len(study.result.kept)
@@ -408,6 +409,12 @@ def _schedule(study: _Study, config: ExperimentConfig, task_fn, bar) -> None:
             study.where = dict(backend.running())
             study.write_status()
             bar.set_postfix(study.postfix())
+            # a heartbeat: the elapsed time moves on a terminal, and a CI log gets a line
+            # every few seconds (throttled) while long runs have nothing to report
+            if hasattr(bar, "refresh"):
+                bar.refresh()
+            else:
+                bar.update(0)
             if not running:
                 break
             for outcome in backend.wait(timeout=1.0):

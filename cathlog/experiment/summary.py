@@ -45,6 +45,10 @@ def _results_table(study) -> str:
     for block in sorted(study.blocks, key=lambda b: b.section != "learning"):
         parts.append(f"## {block.title}\n")
         parts.append(tb.markdown(tb.TABLE_I_HEADER, tb.table_i(study, block)))
+        if block.section == "learning":
+            # Table I's flanked success needs 11 successes in a row; short runs show their
+            # progress in the plain success and the convergence beside it
+            parts.append(tb.markdown(tb.MORE_HEADER, tb.table_more(study, block)))
     return "\n".join(parts)
 
 

@@ -140,3 +140,15 @@ def test_a_folder_that_is_not_a_study_is_never_touched(tmp_path, capsys):
     assert "is not empty (run.mcap) and holds no plan.json" in capsys.readouterr().err
     assert (root / "run.mcap").read_bytes() == b"precious"
     assert sorted(p.name for p in root.iterdir()) == [".experiment.lock", "run.mcap"]
+
+
+def test_a_phantom_file_is_planned_by_its_absolute_path(tmp_path, example_y_path, monkeypatch):
+    monkeypatch.chdir(example_y_path.parent)
+    plan = build_plan(tiny(tmp_path, phantom=example_y_path.name, eval_phantoms=("arch",)))
+    train = plan.of_kind("train")[0]
+    assert train.id == "train/example-y/sac/seed0"
+    assert train.config["env"]["phantom"] == str(example_y_path.resolve())
+    assert [t.labels["phantom"] for t in plan.of_kind("eval")] == [
+        str(example_y_path.resolve()),
+        "arch",
+    ]
