@@ -64,7 +64,10 @@ def test_sparse_frames_are_perceived_where_they_were_recorded(heuristic_recordin
     source = load.open_source(heuristic_recording)
     (result,) = P.replay_perception(source, [0])
     steps = [d.step for d in result.diffs]
-    assert steps == list(range(0, 2 * len(steps), 2))
+    # every 2nd state, and the last: the recorder keeps each episode's last frame (a key frame)
+    length = int(reader.read_episodes(heuristic_recording).length[0])
+    assert steps == sorted({*range(0, length + 1, 2), length})
+    assert steps == [f.step for f in reader.iter_frames(heuristic_recording, episode=0)]
     assert all(d.has_recorded for d in result.diffs)
 
 
