@@ -53,6 +53,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="camera frame every N states of the demonstrations; 0: none (default 1)",
     )
     add(
+        "--expert-frames",
+        help=f"how the demonstrations' frames are stored: raw, jpeg, png, video, none "
+        f"(default {d.expert_frames})",
+    )
+    add(
         "--no-scale-schedule",
         dest="scale_schedule",
         action="store_const",
@@ -97,6 +102,7 @@ def config_from_args(args: argparse.Namespace) -> ExperimentConfig:
         "expert_episodes",
         "expert_seed",
         "expert_frame_every",
+        "expert_frames",
         "scale_schedule",
         "train_set",
         "env_set",

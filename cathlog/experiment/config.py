@@ -91,6 +91,9 @@ class ExperimentConfig:
     # with images to watch in rerun; the dataset is converted without images (--images none:
     # training reads the 12-float observations only)
     expert_frame_every: int = 1
+    # how they are stored (cathlog record --frames): JPEG q75, key frames q90 (70 kB a step
+    # against 728 kB raw; the recording branch's measure), enough to watch
+    expert_frames: str = "jpeg"
     # scale the paper's schedule to the run's length: warmup and correction start at
     # episodes x 50/300, k = 0.04 x 300/episodes; at 300 episodes these are the paper's
     # 50, 50 and 0.04. Off: cathlog.train's fixed defaults. --set overrides either way.

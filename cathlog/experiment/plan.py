@@ -175,6 +175,7 @@ def build_plan(config: ExperimentConfig) -> Plan:
     every run's config before anything is written."""
     from cathlog.datasets import ConvertConfig
     from cathlog.record.cli import RecordConfig
+    from cathlog.record.schema import FRAME_FORMATS
     from cathlog.train.algorithms import get_algorithm
     from cathlog.train.config import EvalConfig
 
@@ -186,6 +187,11 @@ def build_plan(config: ExperimentConfig) -> Plan:
         raise ConfigError(
             f"--eval-phantoms: {', '.join(config.eval_list)} give the folder names "
             f"{', '.join(labels)} twice; rename one of the files"
+        )
+    if config.expert_frames not in FRAME_FORMATS:
+        raise ConfigError(
+            f"--expert-frames must be one of {', '.join(FRAME_FORMATS)}, "
+            f"got {config.expert_frames!r}"
         )
     env = _env_config(config)
     home = label(config.phantom)
@@ -199,6 +205,7 @@ def build_plan(config: ExperimentConfig) -> Plan:
             seed=config.expert_seed,
             out=EXPERT,
             frame_every=config.expert_frame_every,
+            frames=config.expert_frames,
         )
         tasks.append(
             Task(

@@ -83,6 +83,7 @@ def test_every_folder_is_named_from_the_plan_and_the_hash_is_what_is_computed(tm
         ({"train_set": ("batch_size=0",)}, "--set"),
         ({"env_set": ("no_such_field=1",)}, "--env-set"),
         ({"phantom": "no-such-phantom.json"}, "--phantom"),
+        ({"expert_frames": "gif"}, "--expert-frames"),
         ({"eval_phantoms": ("renal", "nowhere.json")}, "--eval-phantoms"),
     ],
 )
