@@ -23,7 +23,7 @@ VERBS: dict[str, tuple[str, str]] = {
         "cathlog.control.sim_verb",
         "run episodes of a policy in a phantom and print each outcome",
     ),
-    "demo": ("cathlog.demo", "the default job: episodes in the default phantom, frames as PNG"),
+    "demo": ("cathlog.demo", "a small demo: demonstrator episodes, read back, frames as PNG"),
     "bench": ("cathlog.bench", "measure speeds and print side-by-side ratios"),
     "vision": ("cathlog.vision.cli", "train the U-Net on simulator frames; measure perception"),
     "record": ("cathlog.record.cli", "record episodes of a scripted policy to MCAP"),
@@ -44,6 +44,10 @@ VERBS: dict[str, tuple[str, str]] = {
     ),
     "train": ("cathlog.train.cli", "train one of the six algorithms; record every episode"),
     "eval": ("cathlog.train.eval_cli", "evaluate a trained policy alone, on any phantom"),
+    "experiment": (
+        "cathlog.experiment.cli",
+        "the whole study: demonstrations, dataset, training, evaluation, report (resumable)",
+    ),
 }
 
 
