@@ -231,8 +231,11 @@ def _pushed_mm(correction: s.ExpertCorrection) -> float:
 
 def _measure_crossings(source: load.Source, env: gym.Env) -> gym.Env:
     """``env`` measured at its junction crossings as the recorder measured it
-    (``cathlog record --bifurcation-error``), so the summaries' crossing errors compare too."""
-    compare_at = source.config.get("record", {}).get("bifurcation_error", "off")
+    (``cathlog record``/``cathlog train --bifurcation-error``; an evaluation keeps its training
+    run's), so the summaries' crossing errors compare too."""
+    config = source.config
+    section = config.get("record") or config.get("train") or {}
+    compare_at = section.get("bifurcation_error", "off")
     if compare_at == "off":
         return env
     from cathlog.control.crossing import CrossingConfig, MeasureCrossings

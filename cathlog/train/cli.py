@@ -18,7 +18,7 @@ import argparse
 from cathlog import constants as K
 from cathlog.sim.env import EnvConfig
 from cathlog.train.algorithms import ALGORITHMS
-from cathlog.train.config import TrainConfig, apply_overrides
+from cathlog.train.config import CROSSING_CHOICES, FRAME_CHOICES, TrainConfig, apply_overrides
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -55,10 +55,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="episodes between checkpoints; 0: only the final one (default: %(default)s)",
     )
     parser.add_argument(
+        "--frames",
+        default=d.frames,
+        choices=FRAME_CHOICES,
+        help="how camera frames are recorded: training = JPEG q40, key frames q75, ~30 kB a "
+        "step (default: %(default)s); raw is 729 kB a frame",
+    )
+    parser.add_argument(
         "--frame-every",
         type=int,
         default=d.frame_every,
-        help="record the camera frame every N states; 0: none (default; 729 kB a frame)",
+        help="record the camera frame every N states; 0: none (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--bifurcation-error",
+        default=d.bifurcation_error,
+        choices=CROSSING_CHOICES,
+        help="measure the deviation from the expert pose at each junction crossing "
+        "(default: %(default)s; off: not measured)",
     )
     parser.add_argument(
         "--set",
@@ -80,7 +94,9 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
         out=args.out,
         overwrite=args.overwrite,
         checkpoint_every=args.checkpoint_every,
+        frames=args.frames,
         frame_every=args.frame_every,
+        bifurcation_error=args.bifurcation_error,
         progress=not args.quiet,
     )
     return apply_overrides(base, args.set)

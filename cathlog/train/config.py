@@ -35,6 +35,32 @@ TRAIN_SEED_STRIDE = 100_000
 DEFAULT_EVAL_SEED = 2_000_000_000
 PRETRAIN_MODES = ("rlpd", "bc", "bc+rlpd")
 DETECTORS = ("info", "zone")  # ExpertInTheLoop's junction detection: env info / simulator zone
+# how camera frames are recorded: "training" is FrameConfig.TRAINING (JPEG q40, key frames
+# q75: ~30 kB a step, so a paper-profile study fits in 10 GB); the others as `cathlog record`
+FRAME_CHOICES = ("training", "raw", "jpeg", "png", "video", "none")
+CROSSING_CHOICES = ("designated", "last_state", "off")  # MeasureCrossings' compare_at, or none
+
+
+def frame_config(frames: str, every: int):
+    """The recorder's :class:`~cathlog.record.frames.FrameConfig` for ``--frames`` and
+    ``--frame-every`` (the preset's qualities, the given cadence)."""
+    from cathlog.record.frames import FrameConfig
+
+    if frames == "training":
+        return dataclasses.replace(FrameConfig.TRAINING, every=every)
+    return FrameConfig(format=frames, every=every)
+
+
+def _check_recording(frames: str, frame_every: int, bifurcation_error: str) -> None:
+    if frames not in FRAME_CHOICES:
+        raise ConfigError(f"--frames must be one of {', '.join(FRAME_CHOICES)}, got {frames!r}")
+    if frame_every < 0:
+        raise ConfigError(f"--frame-every must be >= 0 (0: no frames), got {frame_every}")
+    if bifurcation_error not in CROSSING_CHOICES:
+        raise ConfigError(
+            f"--bifurcation-error must be one of {', '.join(CROSSING_CHOICES)}, "
+            f"got {bifurcation_error!r}"
+        )
 
 
 def _flag(name: str) -> str:
@@ -97,7 +123,11 @@ class TrainConfig:
 
     # --- what is written ---
     checkpoint_every: int = 50  # episodes between checkpoints (0: only the final one)
-    frame_every: int = 0  # camera frame every N-th state in the recording; 0: none (729 kB each)
+    frames: str = "training"  # how frames are stored (FRAME_CHOICES); none: no frames
+    frame_every: int = 1  # camera frame every N-th state in the recording; 0: none
+    # the deviation from the expert's pose at every junction crossing, for every algorithm
+    # (cathlog.control.crossing.MeasureCrossings; Table I's average error); off: not measured
+    bifurcation_error: str = "designated"
     progress: bool = True  # a progress bar (tqdm) or throttled lines (CI)
 
     def __post_init__(self) -> None:
@@ -134,7 +164,6 @@ class TrainConfig:
             "disc_grad_penalty",
             "correction_start",
             "checkpoint_every",
-            "frame_every",
             "td3_noise_std",
             "eil_zone_mm",
         )
@@ -156,6 +185,7 @@ class TrainConfig:
             raise ConfigError(
                 f"{_flag('expert_fraction')} must be in [0, 1), got {self.expert_fraction}"
             )
+        _check_recording(self.frames, self.frame_every, self.bifurcation_error)
         if self.eil_detect not in DETECTORS:
             raise ConfigError(
                 f"{_flag('eil_detect')} must be one of {', '.join(DETECTORS)}, "
@@ -201,7 +231,8 @@ class EvalConfig:
     seed: int = DEFAULT_EVAL_SEED  # episode i is reset with seed + i
     out: str = ""  # "" = <run folder>/eval/<phantom>-seed<seed> (or under recordings/)
     overwrite: bool = False
-    frame_every: int = 0  # camera frame every N-th state; 0: none
+    frames: str = "training"  # as TrainConfig.frames
+    frame_every: int = 1  # camera frame every N-th state; 0: none
     progress: bool = True
 
     def __post_init__(self) -> None:
@@ -211,8 +242,7 @@ class EvalConfig:
             raise ConfigError(f"--episodes must be >= 1, got {self.episodes}")
         if self.seed < 0:
             raise ConfigError(f"--seed must be >= 0, got {self.seed}")
-        if self.frame_every < 0:
-            raise ConfigError(f"--frame-every must be >= 0 (0: no frames), got {self.frame_every}")
+        _check_recording(self.frames, self.frame_every, "off")
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -226,7 +256,9 @@ FLAGS: dict[str, str] = {
     "expert_data": "--expert-data",
     "out": "--out",
     "checkpoint_every": "--checkpoint-every",
+    "frames": "--frames",
     "frame_every": "--frame-every",
+    "bifurcation_error": "--bifurcation-error",
 }
 
 

@@ -4,24 +4,34 @@ From the inside out::
 
     BifurcationNavEnv(config.env)            the task (image observations by default)
     ExpertInTheLoop(detect=from episode 50)  EIL variants: the expert corrects at junctions
+    MeasureCrossings                         the deviation from the expert pose at every
+                                             junction crossing, every algorithm (recorded)
     RecordEpisodes(recorder)                 every step, correction and episode to MCAP
     TrainEpisodes(seeds, limit)              episode i reset with seed S * 100000 + i
 
 SB3 adds its ``Monitor`` outside. The recorder sits outside the expert wrapper, so each
 ``/step`` records the policy's proposal and the action executed instead. A wrapper that must
 see every step of every algorithm (a per-junction deviation measure, say) belongs between
-``ExpertInTheLoop`` and ``RecordEpisodes``, here.
+``ExpertInTheLoop`` and ``RecordEpisodes``, here (``MeasureCrossings`` does).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import asdict
 from typing import Any
 
 import gymnasium as gym
 
 from cathlog import constants as K
-from cathlog.control.eil import ExpertInTheLoop, JunctionDetector, info_junction, zone_junction
+from cathlog.control.correction import CorrectionLoop
+from cathlog.control.eil import (
+    EILConfig,
+    ExpertInTheLoop,
+    JunctionDetector,
+    info_junction,
+    zone_junction,
+)
 from cathlog.control.expert import OracleExpert
 from cathlog.control.pose_source import make_pose_source
 from cathlog.sim.env import BifurcationNavEnv, EnvConfig
@@ -115,6 +125,20 @@ def make_expert_in_the_loop(
     )
 
 
+def loop_config_sections(config: Any) -> dict[str, Any]:
+    """The expert loop's configs as `cathlog record` records them (``eil``, ``correction``,
+    ``fuzzy``), for the EIL variants: what :func:`make_expert_in_the_loop` builds (its
+    defaults), so ``cathlog replay`` rebuilds the same correction loop from a training run."""
+    if not config.spec.eil:
+        return {}
+    loop = CorrectionLoop()
+    return {
+        "eil": asdict(EILConfig()),
+        "correction": asdict(loop.config),
+        "fuzzy": asdict(loop.controller.config),
+    }
+
+
 def make_train_env(
     config: Any,
     *,
@@ -141,6 +165,10 @@ def make_train_env(
     if recorder is not None:
         from cathlog.record.wrapper import RecordEpisodes
 
+        if getattr(config, "bifurcation_error", "off") != "off":
+            from cathlog.control.crossing import CrossingConfig, MeasureCrossings
+
+            env = MeasureCrossings(env, CrossingConfig(compare_at=config.bifurcation_error))
         every = config.frame_every if frame_every is None else frame_every
         env = RecordEpisodes(env, recorder, frame_every=every)
     return TrainEpisodes(

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import argparse
 
-from cathlog.train.config import EvalConfig
+from cathlog.train.config import FRAME_CHOICES, EvalConfig
 
 _D = EvalConfig(checkpoint="-")
 
@@ -40,7 +40,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--overwrite", action="store_true", help="replace an existing evaluation")
     parser.add_argument(
-        "--frame-every", type=int, default=_D.frame_every, help="frame every N states; 0: none"
+        "--frames",
+        default=_D.frames,
+        choices=FRAME_CHOICES,
+        help="how camera frames are recorded (default: %(default)s: JPEG q40, key frames q75)",
+    )
+    parser.add_argument(
+        "--frame-every",
+        type=int,
+        default=_D.frame_every,
+        help="frame every N states; 0: none (default: %(default)s)",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress display")
 
@@ -55,6 +64,7 @@ def main(args: argparse.Namespace) -> int:
         seed=args.seed,
         out=args.out,
         overwrite=args.overwrite,
+        frames=args.frames,
         frame_every=args.frame_every,
         progress=not args.quiet,
     )

@@ -122,6 +122,7 @@ def evaluate(config: EvalConfig) -> EvalResult:
     from cathlog.record.writer import Recorder
     from cathlog.train.checkpoint import load_checkpoint
     from cathlog.train.envs import make_train_env
+    from cathlog.train.run import recording_options
 
     torch.set_num_threads(1)
     start = time.monotonic()
@@ -135,6 +136,7 @@ def evaluate(config: EvalConfig) -> EvalResult:
         "eval": config.to_dict(),
         "checkpoint": str(ckpt.info.path),
         "train": train_config.to_dict(),
+        "env": dataclasses.asdict(env_config),  # what `cathlog replay` rebuilds the env from
     }
     write_json_atomic(out / CONFIG_FILE, full)
     run = {
@@ -154,7 +156,7 @@ def evaluate(config: EvalConfig) -> EvalResult:
         run=run,
         phantom=run_phantom_file(phantom),
         overwrite=config.overwrite,
-        compression="none" if config.frame_every else "zstd",
+        **recording_options(config.frames, config.frame_every),
     )
     policy = ModelPolicy(ckpt.model)
     rows = []

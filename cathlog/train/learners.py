@@ -101,7 +101,7 @@ def behaviour_clone(
         loss.backward()
         actor.optimizer.step()
         if step % 100 == 0 or step == steps - 1:
-            losses.append(float(loss))
+            losses.append(float(loss.detach()))
     model.policy.set_training_mode(False)
     if isinstance(model, TD3):
         model.actor_target.load_state_dict(model.actor.state_dict())

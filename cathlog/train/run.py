@@ -16,6 +16,7 @@ same config gives the same recording on the CPU, so runs can go to parallel proc
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import shutil
@@ -97,6 +98,7 @@ def _recorder(config: TrainConfig, out: Path, phantom: str):
     from cathlog.record import schema as s
     from cathlog.record.cli import run_phantom_file
     from cathlog.record.writer import Recorder
+    from cathlog.train.envs import loop_config_sections
 
     run = {
         s.KEY_RUN_KIND: "train",
@@ -110,14 +112,30 @@ def _recorder(config: TrainConfig, out: Path, phantom: str):
     }
     return Recorder(
         out / RECORDING_FILE,
-        config={"train": config.to_dict()},
+        # "env" and the expert loop's sections as `cathlog record` writes them, so that
+        # `cathlog replay` rebuilds a training run's env and correction loop
+        config={
+            "train": config.to_dict(),
+            "env": dataclasses.asdict(config.env),
+            **loop_config_sections(config),
+        },
         seed=config.seed,
         run=run,
         phantom=run_phantom_file(phantom),
         overwrite=config.overwrite,
-        # frames are nearly incompressible sensor noise; everything else compresses well
-        compression="none" if config.frame_every else "zstd",
+        **recording_options(config.frames, config.frame_every),
     )
+
+
+def recording_options(frames: str, frame_every: int) -> dict[str, Any]:
+    """The Recorder's ``frames`` and chunk ``compression`` for ``--frames``/``--frame-every``:
+    raw frames are nearly incompressible sensor noise (stored as they are); everything else,
+    JPEG and the other compressed formats included, goes through zstd."""
+    from cathlog.train.config import frame_config
+
+    frames_config = frame_config(frames, frame_every)
+    raw = frames_config.format == "raw" and frames_config.recorded
+    return {"frames": frames_config, "compression": "none" if raw else "zstd"}
 
 
 def build_model(config: TrainConfig, env, expert: ExpertData | None, clock: TrainClock):
@@ -149,6 +167,11 @@ def build_model(config: TrainConfig, env, expert: ExpertData | None, clock: Trai
     if spec.learner == "td3" and config.td3_noise_std > 0:
         kwargs["action_noise"] = NormalActionNoise(np.zeros(2), np.full(2, config.td3_noise_std))
     model = LEARNER_CLASSES[spec.learner]("MlpPolicy", env, **kwargs)
+    # SB3's own logger would make an empty folder in the temp dir for every run (configure()
+    # with no folder); everything a run reports goes to its recording and episodes.csv
+    from stable_baselines3.common.logger import Logger
+
+    model.set_logger(Logger(folder=None, output_formats=[]))
     obs_dim = env.observation_space.shape[0]
     act_dim = env.action_space.shape[0]
     parts = TrainerParts(disc_updates=config.disc_updates)

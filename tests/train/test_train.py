@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -12,7 +13,7 @@ from cathlog.errors import ConfigError
 from cathlog.record.reader import read_episodes, read_info, read_steps
 from cathlog.train import ALGORITHMS, train
 from cathlog.train.checkpoint import load_checkpoint
-from tests.train.conftest import tiny_config
+from tests.train.conftest import TINY_ENV, tiny_config
 
 
 @pytest.mark.parametrize("algo", list(ALGORITHMS))
@@ -116,3 +117,37 @@ def test_with_the_expert_the_buffer_holds_the_executed_correction(tmp_path):
     assert corrected.any() and np.array_equal(buf.interventions[:n, 0], corrected)
     proposed = steps[["policy_action.translation", "policy_action.rotation"]].to_numpy()[:n]
     assert not np.allclose(buf.actions[:n, 0][corrected], proposed[corrected], atol=1e-3)
+
+
+def test_a_training_recording_has_frames_crossings_and_replays_identically(tmp_path, expert):
+    """Training records JPEG frames (FrameConfig.TRAINING), the deviation from the expert
+    pose at each crossing for every algorithm, and what `cathlog replay` needs to re-run it."""
+    from cathlog.record.reader import read_frame
+    from cathlog.replay.cli import ReplayConfig
+    from cathlog.replay.cli import run as replay
+
+    config = tiny_config(tmp_path, "sac-eil", env=dataclasses.replace(TINY_ENV, obs_mode="image"))
+    result = train(config, expert=expert)
+    path = result.out / "train.mcap"
+    info = read_info(path)
+    assert info.metadata["frames"]["format"] == "jpeg"
+    assert info.metadata["frames"]["quality"] == "40"
+    assert {"env", "eil", "correction", "fuzzy"} <= set(info.config)
+    assert read_frame(path, 0, 0).shape == (144, 192)
+    episodes = read_episodes(path)
+    assert sum(len(e) for e in episodes["bifurcation_errors"]) > 0
+    status, summary = replay(
+        ReplayConfig(recording=str(path), mode="actions", out=str(tmp_path / "replay")),
+        show_progress=False,
+        echo=False,
+    )
+    assert status == 0, summary
+
+
+def test_frames_none_records_no_frames_and_a_bad_choice_names_the_flag(tmp_path):
+    config = tiny_config(tmp_path, "sac", frames="none", bifurcation_error="off")
+    assert config.frames == "none"
+    with pytest.raises(ConfigError, match="--frames"):
+        tiny_config(tmp_path, "sac", frames="gif")
+    with pytest.raises(ConfigError, match="--bifurcation-error"):
+        tiny_config(tmp_path, "sac", bifurcation_error="sometimes")
