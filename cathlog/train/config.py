@@ -113,6 +113,11 @@ class TrainConfig:
     # 0: the env's own at_bifurcation (10 mm), or the simulator's zone with eil_detect=zone
     eil_zone_mm: float = 15.0
     eil_detect: str = "info"  # with eil_zone_mm=0: info (the env's at_bifurcation) | zone
+    # the chance that the expert takes a junction, falling linearly from 1 at correction_start
+    # to this at the last episode (drawn per junction and episode; envs.FromEpisode). 1: it
+    # corrects every junction, as the paper's Algorithm 1 reads; below 1 the policy practises
+    # junctions itself before it is evaluated alone (README "Expert in the loop")
+    eil_final_probability: float = 1.0
 
     # --- sac-eil-gail-pre: the warm start from the expert dataset ---
     # bc: clone the expert's actions into the actor before the first episode (measured better
@@ -186,6 +191,11 @@ class TrainConfig:
                 f"{_flag('expert_fraction')} must be in [0, 1), got {self.expert_fraction}"
             )
         _check_recording(self.frames, self.frame_every, self.bifurcation_error)
+        if not 0.0 <= self.eil_final_probability <= 1.0:
+            raise ConfigError(
+                f"{_flag('eil_final_probability')} must be in [0, 1], "
+                f"got {self.eil_final_probability}"
+            )
         if self.eil_detect not in DETECTORS:
             raise ConfigError(
                 f"{_flag('eil_detect')} must be one of {', '.join(DETECTORS)}, "

@@ -22,6 +22,7 @@ from dataclasses import asdict
 from typing import Any
 
 import gymnasium as gym
+import numpy as np
 
 from cathlog import constants as K
 from cathlog.control.correction import CorrectionLoop
@@ -71,15 +72,53 @@ def make_detector(config: Any) -> JunctionDetector:
 
 class FromEpisode:
     """A junction detector that is silent before episode ``start`` (Algorithm 1: the expert
-    corrects from episode 50 on), the episode read from the shared :class:`TrainClock`."""
+    corrects from episode 50 on), the episode read from the shared :class:`TrainClock`.
 
-    def __init__(self, detect: JunctionDetector, clock: TrainClock, start: int):
+    ``final_probability`` < 1 hands junctions back to the policy as training goes (our
+    extension; the paper's expert corrects at every junction): the expert takes a junction
+    with a probability falling linearly from 1 at ``start`` to ``final_probability`` at
+    episode ``end``, drawn once per junction and episode from a generator seeded with
+    (``seed``, episode), so a run stays a pure function of its config. A junction the expert
+    declined is the policy's for the rest of that episode.
+    """
+
+    def __init__(
+        self,
+        detect: JunctionDetector,
+        clock: TrainClock,
+        start: int,
+        *,
+        final_probability: float = 1.0,
+        end: int = 0,
+        seed: int = 0,
+    ):
         self.detect, self.clock, self.start = detect, clock, start
+        self.final_probability, self.end, self.seed = final_probability, end, seed
+        self._episode = -1
+        self._decided: dict[str, bool] = {}
+        self._rng: np.random.Generator | None = None
+
+    def probability(self, episode: int) -> float:
+        """The chance that the expert takes a junction in ``episode`` (from ``start`` on)."""
+        if self.final_probability >= 1.0 or self.end <= self.start:
+            return 1.0
+        frac = min(max((episode - self.start) / (self.end - self.start), 0.0), 1.0)
+        return 1.0 - (1.0 - self.final_probability) * frac
 
     def __call__(self, env, info: dict):
-        if self.clock.episode < self.start:
+        episode = self.clock.episode
+        if episode < self.start:
             return None
-        return self.detect(env, info)
+        junction = self.detect(env, info)
+        if junction is None or self.final_probability >= 1.0:
+            return junction
+        if episode != self._episode:
+            self._episode, self._decided = episode, {}
+            self._rng = np.random.default_rng([self.seed, episode])
+        if junction.key not in self._decided:
+            assert self._rng is not None
+            self._decided[junction.key] = bool(self._rng.random() < self.probability(episode))
+        return junction if self._decided[junction.key] else None
 
 
 class TrainEpisodes(gym.Wrapper):
@@ -160,7 +199,14 @@ def make_train_env(
     clock = clock or TrainClock()
     env: gym.Env = BifurcationNavEnv(env_config or config.env)
     if config.spec.eil if expert is None else expert:
-        gate = FromEpisode(make_detector(config), clock, config.correction_start)
+        gate = FromEpisode(
+            make_detector(config),
+            clock,
+            config.correction_start,
+            final_probability=config.eil_final_probability,
+            end=config.episodes,
+            seed=config.seed,
+        )
         env = make_expert_in_the_loop(env, gate)
     if recorder is not None:
         from cathlog.record.wrapper import RecordEpisodes
