@@ -178,3 +178,35 @@ def test_the_expert_zone_covers_the_reach_of_one_push():
     assert gated(env, info) is None
     clock.episode = 2
     assert gated(env, info) == junction
+
+
+def test_the_expert_hands_junctions_back_as_its_probability_falls():
+    """eil_final_probability: every junction at the correction start, none at the end when 0,
+    one draw per junction and episode (the same answer on every step of an approach), and
+    the same draws for the same seed."""
+    from cathlog.control.expert import Junction
+    from cathlog.train.envs import FromEpisode
+    from cathlog.train.schedule import TrainClock
+
+    junctions = [Junction(f"aorta@{a}mm", "aorta", float(a), (0.0, 0.0)) for a in range(40)]
+
+    def taken(seed: int, episode: int) -> list[bool]:
+        clock = TrainClock(episode=episode)
+        calls = iter(junctions)
+        gate = FromEpisode(
+            lambda env, info: next(calls), clock, 10, final_probability=0.0, end=110, seed=seed
+        )
+        first = [gate(None, {}) is not None for _ in junctions]
+        calls = iter(junctions)
+        again = [gate(None, {}) is not None for _ in junctions]
+        assert first == again  # decided once per junction and episode
+        return first
+
+    assert not any(taken(0, 5))  # before the correction start: silent
+    assert all(taken(0, 10))  # probability 1 at the start
+    assert not any(taken(0, 110))  # 0 at the end
+    middle = taken(0, 60)  # 0.5 halfway
+    assert 8 < sum(middle) < 32
+    assert middle == taken(0, 60) and middle != taken(1, 60)
+    always = FromEpisode(lambda env, info: junctions[0], TrainClock(episode=300), 10)
+    assert always(None, {}) is junctions[0]  # the default (1): every junction, as the paper
