@@ -58,6 +58,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         f"(default {d.expert_frames})",
     )
     add(
+        "--eval-frames",
+        help="how the evaluations record camera frames: none (default: fits the 10 GB budget), "
+        "training, jpeg, raw, png, video",
+    )
+    add(
+        "--view-episodes",
+        type=int,
+        help="the last N training episodes in each algorithm's rerun view; 0: all (default 30)",
+    )
+    add(
         "--no-scale-schedule",
         dest="scale_schedule",
         action="store_const",
@@ -103,6 +113,8 @@ def config_from_args(args: argparse.Namespace) -> ExperimentConfig:
         "expert_seed",
         "expert_frame_every",
         "expert_frames",
+        "eval_frames",
+        "view_episodes",
         "scale_schedule",
         "train_set",
         "env_set",

@@ -63,6 +63,7 @@ RUNTIME_FIELDS = (
     "progress",
     "report",
     "views",
+    "view_episodes",
 )
 
 
@@ -94,6 +95,11 @@ class ExperimentConfig:
     # how they are stored (cathlog record --frames): JPEG q75, key frames q90 (70 kB a step
     # against 728 kB raw; the recording branch's measure), enough to watch
     expert_frames: str = "jpeg"
+    # how the evaluations record camera frames (cathlog eval --frames): none by default, so a
+    # paper-profile study fits the recording issue's 10 GB (with TRAINING frames every state
+    # the 9,000 evaluation episodes took 3.7 GB; without, ~0.1 GB: every state, pose,
+    # perception and crossing is still recorded). "training" to watch them with images
+    eval_frames: str = "none"
     # scale the paper's schedule to the run's length: warmup and correction start at
     # episodes x 50/300, k = 0.04 x 300/episodes; at 300 episodes these are the paper's
     # 50, 50 and 0.04. Off: cathlog.train's fixed defaults. --set overrides either way.
@@ -110,6 +116,9 @@ class ExperimentConfig:
     progress: bool = True
     report: bool = True  # write the report (report.html, study.rrd) at the end
     views: bool = True  # write a rerun .rrd per algorithm (first seed) and of the expert
+    # the last N training episodes in each algorithm's view (0: all; 300 episodes with frames
+    # are ~200 MB of .rrd each, 1.5 GB for a paper study's seven views)
+    view_episodes: int = 30
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "algos", _tuple(self.algos))
@@ -133,6 +142,12 @@ class ExperimentConfig:
                     f"--algos: {algo!r} is not a registered algorithm; choose from "
                     f"{', '.join(known)}"
                 )
+        from cathlog.train.config import FRAME_CHOICES
+
+        if self.eval_frames not in FRAME_CHOICES:
+            raise ConfigError(
+                f"--eval-frames must be one of {', '.join(FRAME_CHOICES)}, got {self.eval_frames!r}"
+            )
         if len(set(self.algos)) != len(self.algos):
             raise ConfigError(f"--algos names an algorithm twice: {','.join(self.algos)}")
         for name, flag, low in (
@@ -146,6 +161,7 @@ class ExperimentConfig:
             ("expert_frame_every", "--expert-frame-every", 0),
             ("workers", "--workers", 0),
             ("retries", "--retries", 0),
+            ("view_episodes", "--view-episodes", 0),
         ):
             value = getattr(self, name)
             if not isinstance(value, int) or value < low:

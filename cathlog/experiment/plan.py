@@ -256,6 +256,7 @@ def build_plan(config: ExperimentConfig) -> Plan:
                     episodes=config.eval_episodes,
                     seed=config.eval_seed,
                     out=f"eval/{home}/{algo}/seed{seed}/{label(phantom)}",
+                    frames=config.eval_frames,
                     progress=False,
                 )
                 evals.append(

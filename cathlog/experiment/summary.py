@@ -52,7 +52,16 @@ def _results_table(study) -> str:
     return "\n".join(parts)
 
 
-def _views(result: ExperimentResult, say: Callable[[str], None]) -> list[Path]:
+def _view_episodes(config: ExperimentConfig, name: str) -> range | None:
+    """A training run's last ``view_episodes`` episodes (all for the demonstrations, or 0)."""
+    if name == "expert" or not config.view_episodes:
+        return None
+    return range(max(0, config.episodes - config.view_episodes), config.episodes)
+
+
+def _views(
+    result: ExperimentResult, config: ExperimentConfig, say: Callable[[str], None]
+) -> list[Path]:
     from cathlog.analysis.rrd import export_episodes
 
     root, plan = result.root, result.plan
@@ -75,7 +84,7 @@ def _views(result: ExperimentResult, say: Callable[[str], None]) -> list[Path]:
         path = folder / f"{name}.rrd"
         tmp = folder / f".{name}.rrd.partial"
         try:
-            export_episodes(recording, tmp)
+            export_episodes(recording, tmp, episodes=_view_episodes(config, name))
         except CathlogError as err:
             say(f"view {name}: not written ({err})")
             tmp.unlink(missing_ok=True)
@@ -124,7 +133,7 @@ def write_outputs(result: ExperimentResult, config: ExperimentConfig, say) -> No
         result.rrd = [study_rrd] if study_rrd.exists() else []
         files += [result.report, folder / RESULTS_FILE]
     if config.views:
-        result.rrd += _views(result, say)
+        result.rrd += _views(result, config, say)
     files += result.rrd
     folder.mkdir(parents=True, exist_ok=True)
     write_json_atomic(

@@ -47,6 +47,10 @@ def test_a_tiny_study_runs_end_to_end(tiny_study):
             run_record = read_info(ev).metadata["run"]
             assert run_record["kind"] == "eval" and run_record["phantom"] == phantom
             assert len(read_episodes(ev)) == 2
+            # evaluations keep no camera frames by default (the study's disk budget)
+            assert read_info(ev).metadata["frames"]["format"] == "none"
+        # training keeps FrameConfig.TRAINING frames every state
+        assert read_info(rec).metadata["frames"]["format"] == "jpeg"
     corrected = read_steps(root / "train" / "renal" / "sac-eil-gail" / "seed0" / "train.mcap")
     assert corrected["is_intervention"].any()  # the expert corrected in the EIL run
     # the report reads the study's 6 runs (2 training, 4 evaluations), not the demonstrations
@@ -56,6 +60,8 @@ def test_a_tiny_study_runs_end_to_end(tiny_study):
     names = sorted(p.name for p in result.rrd)
     assert names == ["expert.rrd", "sac-eil-gail-seed0.rrd", "sac-seed0.rrd", "study.rrd"]
     assert all(p.stat().st_size > 1000 for p in result.rrd)
+    # each algorithm's view holds its run's last view_episodes episodes (here all 4 of 4)
+    assert tiny_study.config.view_episodes == 30
     assert load_runs([root / "train"])  # the tree holds complete recordings only
 
 

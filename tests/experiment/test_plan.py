@@ -153,3 +153,16 @@ def test_a_phantom_file_is_planned_by_its_absolute_path(tmp_path, example_y_path
         str(example_y_path.resolve()),
         "arch",
     ]
+
+
+def test_views_hold_a_training_runs_last_episodes_and_eval_frames_are_checked(tmp_path):
+    from cathlog.experiment.summary import _view_episodes
+
+    config = tiny(tmp_path / "s", episodes=300, view_episodes=30)
+    assert _view_episodes(config, "sac-seed0") == range(270, 300)
+    assert _view_episodes(config, "expert") is None  # the demonstrations: every episode
+    assert _view_episodes(tiny(tmp_path / "t", view_episodes=0), "sac-seed0") is None
+    with pytest.raises(ConfigError, match="--eval-frames"):
+        tiny(tmp_path / "u", eval_frames="gif")
+    with pytest.raises(ConfigError, match="--view-episodes"):
+        tiny(tmp_path / "v", view_episodes=-1)
