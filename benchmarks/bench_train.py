@@ -30,18 +30,18 @@ Seeds are the unit: report every seed; tune on seeds >= 1000, report seeds 0..9.
 from __future__ import annotations
 
 import argparse
-import json
 import multiprocessing as mp
 import os
 import resource
 import statistics
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from benchmarks._parallel import run_parallel
 from cathlog.train.algorithms import ALGORITHMS, PAPER_ALGORITHMS
 
 EVAL_PHANTOMS = ("renal", "arch", "tortuous")
@@ -371,23 +371,7 @@ def main() -> int:
     if args.speed:
         run_speed(args, jobs)
         return 0
-    print(os.popen("uptime").read().strip(), flush=True)
-    start = time.monotonic()
-    rows = []
-    sink = open(args.json, "a") if args.json else None
-    with ProcessPoolExecutor(args.workers, mp_context=mp.get_context("spawn")) as pool:
-        futures = [pool.submit(run_job, job) for job in jobs]
-        for f in as_completed(futures):
-            row = f.result()
-            rows.append(row)
-            print_row(row)
-            if sink:
-                sink.write(json.dumps(row) + "\n")
-                sink.flush()
-    if sink:
-        sink.close()
-    print(f"\n{len(rows)} runs in {time.monotonic() - start:.0f} s wall, {args.workers} workers")
-    print(os.popen("uptime").read().strip())
+    rows = run_parallel(run_job, jobs, args.workers, print_row, args.json)
     print_study(rows, eval_phantoms)
     return 0
 

@@ -96,6 +96,17 @@ class EILConfig:
             raise ConfigError(f"eil.max_attempts must be >= 1, got {self.max_attempts}")
 
 
+def loop_config_sections(config: EILConfig, loop: CorrectionLoop) -> dict[str, Any]:
+    """The expert loop's configs as recordings carry them (``eil``, ``correction``,
+    ``fuzzy``): ``cathlog replay --mode actions`` re-executes a correction's moves with the
+    loop's per-move overhead, and ``--mode correction`` rebuilds its fuzzy controller."""
+    return {
+        "eil": asdict(config),
+        "correction": asdict(loop.config),
+        "fuzzy": asdict(loop.controller.config),
+    }
+
+
 class ExpertInTheLoop(gym.Wrapper):
     """Expert pose correction at bifurcations (see the module docstring).
 

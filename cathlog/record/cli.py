@@ -288,18 +288,12 @@ def _acting(config: RecordConfig, env, out: Path):
 
 
 def _loop_config(acting) -> dict[str, object]:
-    """The expert-in-the-loop wrapper's and its correction loop's configs, when there is one:
-    ``cathlog replay --mode actions`` re-executes a correction's moves with the loop's
-    per-move overhead, and ``--mode correction`` rebuilds its fuzzy controller."""
-    from cathlog.control.eil import ExpertInTheLoop
+    """The expert-in-the-loop wrapper's sections, when there is one."""
+    from cathlog.control.eil import ExpertInTheLoop, loop_config_sections
 
     if not isinstance(acting, ExpertInTheLoop):
         return {}
-    return {
-        "eil": asdict(acting.config),
-        "correction": asdict(acting.loop.config),
-        "fuzzy": asdict(acting.loop.controller.config),
-    }
+    return loop_config_sections(acting.config, acting.loop)
 
 
 def main(args: argparse.Namespace) -> int:

@@ -18,7 +18,6 @@ see every step of every algorithm (a per-junction deviation measure, say) belong
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import asdict
 from typing import Any
 
 import gymnasium as gym
@@ -33,6 +32,7 @@ from cathlog.control.eil import (
     info_junction,
     zone_junction,
 )
+from cathlog.control.eil import loop_config_sections as eil_sections
 from cathlog.control.expert import OracleExpert
 from cathlog.control.pose_source import make_pose_source
 from cathlog.sim.env import BifurcationNavEnv, EnvConfig
@@ -165,17 +165,12 @@ def make_expert_in_the_loop(
 
 
 def loop_config_sections(config: Any) -> dict[str, Any]:
-    """The expert loop's configs as `cathlog record` records them (``eil``, ``correction``,
-    ``fuzzy``), for the EIL variants: what :func:`make_expert_in_the_loop` builds (its
-    defaults), so ``cathlog replay`` rebuilds the same correction loop from a training run."""
+    """The EIL variants' expert-loop sections for the recording: what
+    :func:`make_expert_in_the_loop` builds (its defaults), so ``cathlog replay`` rebuilds the
+    same correction loop from a training run."""
     if not config.spec.eil:
         return {}
-    loop = CorrectionLoop()
-    return {
-        "eil": asdict(EILConfig()),
-        "correction": asdict(loop.config),
-        "fuzzy": asdict(loop.controller.config),
-    }
+    return eil_sections(EILConfig(), CorrectionLoop())
 
 
 def make_train_env(
