@@ -39,7 +39,7 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
 
 def _record(out: Path, episodes: int) -> Path:
-    from cathlog.record.cli import RecordConfig, run
+    from cathlog.record.session import RecordConfig, run
 
     return Path(run(RecordConfig(policy="expert", episodes=episodes, out=str(out)), False)["path"])
 
@@ -51,7 +51,7 @@ def _size(path: Path) -> int:
 def _frames_in_memory(rec: Path, images: str):
     """The frame dicts cathlog would add, built before timing (episode by episode)."""
     from cathlog.datasets import features as F
-    from cathlog.datasets.source import EpisodeFrames, first_frame, iter_episodes, open_source
+    from cathlog.datasets.recordings import EpisodeFrames, first_frame, iter_episodes, open_source
 
     src = open_source(rec)
     shape = F.image_shape(first_frame(src).shape)

@@ -13,7 +13,7 @@ import time
 import numpy as np
 
 from cathlog.sim.env import BifurcationNavEnv
-from cathlog.vision.cli import VisionEvalConfig, evaluate
+from cathlog.train.segmenter import VisionEvalConfig, evaluate
 
 
 def render_ms(n: int = 100) -> float:

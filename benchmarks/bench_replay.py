@@ -37,11 +37,11 @@ from pathlib import Path
 
 import numpy as np
 
-from cathlog.record.cli import RecordConfig
-from cathlog.record.cli import run as record
+from cathlog.record.session import RecordConfig
+from cathlog.record.session import run as record
 from cathlog.replay import actions, load
-from cathlog.replay.cli import ReplayConfig
-from cathlog.replay.cli import run as replay
+from cathlog.replay.flow import ReplayConfig
+from cathlog.replay.flow import run as replay
 
 ULP = 2.0**-52  # one unit in the last place of a float64 in [1, 2)
 POLICIES = ("expert", "heuristic")

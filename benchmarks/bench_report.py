@@ -85,7 +85,7 @@ def _parts(config, study) -> dict[str, float]:
 def bench_view(episodes: int) -> None:
     from cathlog.analysis.rrd import export_episodes
     from cathlog.record import reader
-    from cathlog.record.cli import RecordConfig, run
+    from cathlog.record.session import RecordConfig, run
 
     with tempfile.TemporaryDirectory(dir=".") as tmp:
         run(RecordConfig(policy="heuristic", episodes=episodes, out=tmp), progress=False)

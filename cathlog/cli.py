@@ -1,12 +1,8 @@
-"""The ``cathlog`` command: one verb per concern, each a thin layer over a typed config.
+"""The ``cathlog`` command: dispatches each verb to its module in :mod:`cathlog.commands`.
 
-Verb modules are imported only when their verb runs, so ``cathlog --help`` stays fast (LeRobot
-and torch cost seconds to import). A verb module provides::
-
-    add_arguments(parser) -> None    # its flags
-    main(args) -> int                # builds the typed config, runs, returns the exit code
-
-and nothing deeper inside cathlog ever sees the ``argparse.Namespace``.
+A verb's module is imported only when that verb is named (``importlib``, below), so
+``cathlog --help`` stays fast: LeRobot and torch cost seconds to import. A verb module
+provides ``add_arguments(parser)`` and ``main(args) -> int`` (:mod:`cathlog.commands`).
 """
 
 from __future__ import annotations
@@ -17,38 +13,29 @@ import sys
 
 from cathlog.errors import CathlogError
 
-# verb -> (module, one-line help). The help lives here so that --help imports nothing heavy.
-VERBS: dict[str, tuple[str, str]] = {
-    "sim": (
-        "cathlog.control.sim_verb",
-        "run episodes of a policy in a phantom and print each outcome",
-    ),
-    "demo": ("cathlog.demo", "a small demo: demonstrator episodes, read back, frames as PNG"),
-    "bench": ("cathlog.bench", "measure speeds and print side-by-side ratios"),
-    "vision": ("cathlog.vision.cli", "train the U-Net on simulator frames; measure perception"),
-    "record": ("cathlog.record.cli", "record episodes of a scripted policy to MCAP"),
-    "recover": ("cathlog.record.recover_cli", "rewrite the complete episodes of a cut-off MCAP"),
-    "convert": ("cathlog.datasets.cli", "convert MCAP recordings to a LeRobot dataset"),
-    "report": (
-        "cathlog.analysis.report_cli",
-        "Table I, significance tests, figures and a rerun overview from recordings",
-    ),
-    "view": ("cathlog.analysis.view_cli", "one recording's episodes as a rerun .rrd (--spawn)"),
-    "replay": (
-        "cathlog.replay.cli",
-        "re-run a recording's episodes, perception or corrections and compare",
-    ),
-    "phantom": (
-        "cathlog.sim.phantom_cli",
-        "list the built-in phantoms, draw one, generate anatomy families",
-    ),
-    "train": ("cathlog.train.cli", "train one of the six algorithms; record every episode"),
-    "eval": ("cathlog.train.eval_cli", "evaluate a trained policy alone, on any phantom"),
-    "experiment": (
-        "cathlog.experiment.cli",
-        "the whole study: demonstrations, dataset, training, evaluation, report (resumable)",
-    ),
+# verb -> one-line help; the verb's module is cathlog.commands.<verb>. The help lives here so
+# that `cathlog --help` imports no verb module (LeRobot and torch cost seconds to import).
+VERBS: dict[str, str] = {
+    "sim": "run episodes of a policy in a phantom and print each outcome",
+    "demo": "a small demo: demonstrator episodes, read back, frames as PNG",
+    "bench": "measure speeds and print side-by-side ratios",
+    "vision": "train the U-Net on simulator frames; measure perception",
+    "record": "record episodes of a policy to MCAP",
+    "recover": "rewrite the complete episodes of a cut-off MCAP",
+    "convert": "convert MCAP recordings to a LeRobot dataset",
+    "report": "Table I, significance tests, figures and a rerun overview from recordings",
+    "view": "one recording's episodes as a rerun .rrd (--spawn)",
+    "replay": "re-run a recording's episodes, perception or corrections and compare",
+    "phantom": "list the built-in phantoms, draw one, generate anatomy families",
+    "train": "train one of the six algorithms; record every episode",
+    "eval": "evaluate a trained policy alone, on any phantom",
+    "experiment": "the whole study: demonstrations, dataset, training, evaluation, report "
+    "(resumable)",
 }
+
+
+def module_of(verb: str) -> str:
+    return f"cathlog.commands.{verb}"
 
 
 def build_parser(argv: list[str]) -> argparse.ArgumentParser:
@@ -59,11 +46,11 @@ def build_parser(argv: list[str]) -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="verb", metavar="VERB")
     chosen = next((a for a in argv if not a.startswith("-")), None)
-    for verb, (module_name, help_text) in VERBS.items():
+    for verb, help_text in VERBS.items():
         verb_parser = sub.add_parser(verb, help=help_text, description=help_text)
-        verb_parser.set_defaults(_module=module_name)
+        verb_parser.set_defaults(_module=module_of(verb))
         if verb == chosen:
-            importlib.import_module(module_name).add_arguments(verb_parser)
+            importlib.import_module(module_of(verb)).add_arguments(verb_parser)
     return parser
 
 

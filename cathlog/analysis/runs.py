@@ -13,7 +13,6 @@ fall back to their config's policy and the ``cathlog`` record's seed.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import re
@@ -26,6 +25,7 @@ import numpy as np
 import pandas as pd
 
 from cathlog.errors import RecordingError
+from cathlog.fileio import recording_files, sha256_file
 from cathlog.record import reader
 from cathlog.record import schema as s
 
@@ -76,26 +76,19 @@ class Run:
         return self.kind == "eval"
 
 
-def sha256(path: Path, chunk: int = 1 << 20) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        while block := f.read(chunk):
-            digest.update(block)
-    return digest.hexdigest()
-
-
 def find_recordings(paths: Iterable[str | os.PathLike[str]]) -> list[list[Path]]:
     """The runs named by ``paths``: each a list of files (one, or a split run's parts).
 
     A folder is searched recursively; in each folder the ``run-NNNNN.mcap`` files form one
-    run and every other ``.mcap`` file is a run of its own."""
+    run and every other ``.mcap`` file is a run of its own; ``X.recovered.mcap`` stands for
+    ``X.mcap`` where both are there (:func:`cathlog.fileio.recording_files`)."""
     items = [Path(p) for p in paths]
     if not items:
         raise RecordingError("no recording given; pass .mcap files or folders of them")
     files: list[Path] = []
     for item in items:
         if item.is_dir():
-            found = sorted(item.rglob("*.mcap"))
+            found = recording_files(item, recursive=True)
             if not found:
                 partial = sorted(item.rglob("*.partial"))
                 hint = (
@@ -252,7 +245,7 @@ def load_run(files: list[Path]) -> Run:
         phantom=run.get(s.KEY_RUN_PHANTOM) or "unknown",
         seed=run.get(s.KEY_RUN_SEED, ""),
         train_phantom=run.get(s.KEY_RUN_TRAIN_PHANTOM, ""),
-        files=tuple(RunFile(f, f.stat().st_size, sha256(f)) for f in files),
+        files=tuple(RunFile(f, f.stat().st_size, sha256_file(f)) for f in files),
         episodes=episodes[[c for c in EPISODE_COLUMNS if c in episodes.columns]].copy(),
         errors=errors,
         config=infos[0].config,

@@ -2,8 +2,8 @@
 
 Given a target pose ``(D_target, P_target)`` (an expert's, in image px), the loop repeats
 
-1. perceive: a frame from the loop's frame source (:mod:`cathlog.vision.source`; by default
-   the simulator's camera, :class:`~cathlog.sim.source.SimCamera`) -> pose source ->
+1. perceive: a frame from the loop's frame source (:mod:`cathlog.vision.frame_source`; by default
+   the simulator's camera, :class:`~cathlog.sim.camera_source.SimCamera`) -> pose source ->
    ``(D_current, P_current, heading, shaft)``;
 2. errors: ``e_trans`` (cm) and ``e_rot`` (deg), see below; stop when both are within
    ``eps_trans_cm`` and ``eps_rot_deg`` (success), or after ``max_iterations`` (failure);
@@ -93,8 +93,8 @@ from cathlog.control.fuzzy import (
 )
 from cathlog.control.pose_source import PoseReading, PoseSource, VisionPoseSource
 from cathlog.errors import ConfigError
-from cathlog.sim.source import SimCamera
-from cathlog.vision.source import FrameSource
+from cathlog.sim.camera_source import SimCamera
+from cathlog.vision.frame_source import FrameSource
 
 # CorrectionSummary.reason values
 REASON_CONVERGED = "converged"
@@ -410,7 +410,7 @@ class CorrectionLoop:
         pose_source: frame -> :class:`PoseReading`; None: the vision pipeline, built for the
             env of the first correction (its entry pixel tells the proximal end).
         controller: the fuzzy controller; None: the paper's sets with ``config.rules``.
-        frames: where frames come from (a :class:`~cathlog.vision.source.FrameSource`);
+        frames: where frames come from (a :class:`~cathlog.vision.frame_source.FrameSource`);
             None: the simulator's camera of the env being corrected (:class:`SimCamera`:
             re-acquisitions from a stream of its own, so they never shift the env's).
     """

@@ -9,7 +9,8 @@ Every expert answers :meth:`Expert.target` for a :class:`Junction` with an
   says), renders it with the env's camera as the expert pose image I_expert, and extracts
   ``(D_target, P_target)`` from that image with the pose source, as Algorithm 1 does with
   ExtractPose(I_expert). Noise and bias (px) model an imperfect expert.
-* :class:`ReplayExpert` plays back targets recorded earlier, keyed by (episode, junction).
+* :class:`ReplayExpert` plays back targets recorded earlier, keyed by (episode, junction)
+  (from MCAP recordings: :func:`cathlog.record.expert_replay.replay_expert`).
 * :class:`~cathlog.control.human.HumanExpert` asks a person at a terminal.
 
 Why the oracle prefers mirror-proof poses: one camera view cannot tell the bend tilted by +θ
@@ -297,27 +298,6 @@ class ReplayExpert(Expert):
 
     def __len__(self) -> int:
         return len(self._targets)
-
-    @classmethod
-    def from_recording(cls, paths, *, fallback: Expert | None = None) -> ReplayExpert:
-        """The corrections of one or more MCAP recordings (``cathlog record --policy
-        expert``), played back by episode and junction."""
-        from cathlog.record.reader import read_corrections
-
-        rows = read_corrections(paths)
-        records = [
-            {
-                "episode": int(r["episode"]),
-                "junction": r["bifurcation"],
-                "d_target_px": r["target.bend_offset_px"],
-                "p_target_px": [r["target.tip_x_px"], r["target.tip_y_px"]],
-                "daughter": r.get("daughter", ""),
-                "push_mm": r.get("push_mm", 0.0),
-                "side": int(r.get("side", 0) or 0),
-            }
-            for r in rows.to_dict("records")
-        ]
-        return cls(records, fallback=fallback)
 
     def reset(self, episode: int) -> None:
         self.episode = episode

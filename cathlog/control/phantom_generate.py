@@ -15,13 +15,13 @@ file's branch points beside the junctions found in the image).
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 
@@ -36,16 +36,17 @@ SHEET_TILES = 24  # phantoms on the contact sheet at most
 
 @dataclass(frozen=True)
 class GenerateConfig:
-    family: str  # --family: renal | arch | bifurcation
-    out: str  # --out: the folder the phantom files are written to
-    seed: int = 0  # --seed: the first family seed tried
-    count: int = 1  # --count: phantoms to write
-    check: str = "expert"  # --check: expert (the demonstrator must solve it) | geometry only
-    check_episodes: int = 2  # --check-episodes: k of k demonstrator episodes must succeed
-    max_seeds: int = 0  # --max-seeds: seeds tried before giving up; 0 = 2 x count + 10
-    jobs: int = 1  # --jobs: worker processes for the expert check
-    overwrite: bool = False  # --overwrite: replace phantom files already in --out
-    sheet: bool = True  # --no-sheet turns off sheet.png
+    family: str  # the anatomy family: renal | arch | bifurcation
+    out: str  # the folder the phantom files are written to
+    seed: int = 0  # the first family seed tried
+    count: int = 1  # phantoms to write
+    # expert: keep only phantoms the demonstrator solves; geometry: the geometric checks only
+    check: Literal["expert", "geometry"] = "expert"
+    check_episodes: int = 2  # k of k demonstrator episodes must succeed
+    max_seeds: int = 0  # seeds tried before giving up; 0 = 2 x count + 10
+    jobs: int = 1  # worker processes for the expert check
+    overwrite: bool = False  # replace phantom files already in --out
+    sheet: bool = True  # write sheet.png, a contact sheet of the phantoms
 
     def __post_init__(self) -> None:
         from cathlog.sim.families import FAMILIES
@@ -70,57 +71,6 @@ class GenerateConfig:
     @property
     def seeds_limit(self) -> int:
         return self.max_seeds or 2 * self.count + 10
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from cathlog.sim.families import FAMILIES
-
-    d = GenerateConfig(family="renal", out="-")
-    parser.add_argument("--family", required=True, choices=list(FAMILIES), help="anatomy family")
-    parser.add_argument("--seed", type=int, default=d.seed, help="first seed (default: 0)")
-    parser.add_argument("--count", type=int, default=d.count, help="phantoms to write")
-    parser.add_argument("--out", required=True, help="folder for the phantom files")
-    parser.add_argument(
-        "--check",
-        default=d.check,
-        choices=CHECKS,
-        help="expert: keep only phantoms the demonstrator solves (default); geometry: skip it",
-    )
-    parser.add_argument(
-        "--check-episodes",
-        type=int,
-        default=d.check_episodes,
-        help="demonstrator episodes that must all succeed (default: %(default)s)",
-    )
-    parser.add_argument("--max-seeds", type=int, default=d.max_seeds, help="seeds tried at most")
-    parser.add_argument("--jobs", type=int, default=d.jobs, help="worker processes")
-    parser.add_argument("--overwrite", action="store_true", help="replace existing files")
-    parser.add_argument("--no-sheet", action="store_true", help="do not write sheet.png")
-
-
-def main(args: argparse.Namespace) -> int:
-    config = GenerateConfig(
-        family=args.family,
-        out=args.out,
-        seed=args.seed,
-        count=args.count,
-        check=args.check,
-        check_episodes=args.check_episodes,
-        max_seeds=args.max_seeds,
-        jobs=args.jobs,
-        overwrite=args.overwrite,
-        sheet=not args.no_sheet,
-    )
-    report = generate_phantoms(config)
-    t = report["totals"]
-    print(
-        f"wrote {t['accepted']} {config.family} phantoms to {config.out} from seeds "
-        f"{config.seed}..{t['last_seed']}: {t['expert_rejected']} rejected by the expert "
-        f"({t['expert_rejected_fraction']:.1%}), {t['geometric_rejections']} candidates redrawn "
-        f"by the geometric checks; {t['generate_ms_mean']:.0f} ms to generate a phantom, "
-        f"{t['check_s_mean']:.2f} s to check it"
-    )
-    return 0
 
 
 def _one(family: str, seed: int, check: str, episodes: int) -> dict:
@@ -214,7 +164,7 @@ def generate_phantoms(config: GenerateConfig, *, progress: bool = True) -> dict:
     report = _report(config, rows, GENERATOR_VERSION)
     _write_atomic(out / REPORT_FILE, json.dumps(report, indent=2, default=str) + "\n")
     if config.sheet:
-        from cathlog.sim.phantom import load_phantom
+        from cathlog.sim.catalog import load_phantom
 
         phantoms = [load_phantom(out / r["file"]) for r in accepted[:SHEET_TILES]]
         import cv2

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
@@ -30,42 +29,18 @@ class EpisodeResult:
     target_distance_mm: float
 
 
-class CheckpointPolicy:
-    """A trained stable-baselines3 policy (a ``.zip`` from ``cathlog train`` or ``model.save``),
-    acting deterministically. SAC and TD3 both load; the file is read with
-    :func:`cathlog.train.checkpoint.load_checkpoint`, which unpickles nothing from it.
-    ``algorithm`` is the registered name a ``cathlog train`` checkpoint carries (``sac-eil``,
-    ...), else the learner (``sac``, ``td3``)."""
-
-    def __init__(self, path: str):
-        from cathlog.train.checkpoint import load_checkpoint
-
-        if not Path(path).is_file():
-            raise ConfigError(
-                f"--policy {path!r}: no such checkpoint; give heuristic, random or the path "
-                "of a .zip saved by stable-baselines3"
-            )
-        checkpoint = load_checkpoint(path, flag="--policy")
-        self.model = checkpoint.model
-        self.algorithm = checkpoint.info.algorithm
-        self.learner = checkpoint.info.learner
-
-    def reset(self) -> None:
-        pass
-
-    def act(self, obs: np.ndarray) -> np.ndarray:
-        action, _ = self.model.predict(obs, deterministic=True)
-        return np.asarray(action, np.float32)
-
-
 def make_policy(name: str, env, seed: int | None = None) -> Policy:
-    """A policy by name (``heuristic``, ``random``) or the path of an SB3 ``.zip``."""
+    """A scripted policy by name (``heuristic``, ``random``). A checkpoint (``PATH.zip``) is
+    loaded by :func:`cathlog.train.policy.make_policy`, which falls back to this one."""
     if name == "heuristic":
         return HeuristicPolicy(env)
     if name == "random":
         return RandomPolicy(seed)
     if name.endswith(".zip"):
-        return CheckpointPolicy(name)
+        raise ConfigError(
+            f"--policy {name!r}: a checkpoint is loaded by cathlog.train.policy.make_policy "
+            "(cathlog sim and cathlog record pass it); this loader runs scripted policies only"
+        )
     raise ConfigError(
         f"--policy must be one of {', '.join(POLICIES)} or a stable-baselines3 .zip, got {name!r}"
     )

@@ -49,7 +49,7 @@ import numpy as np
 
 from cathlog import constants as K
 from cathlog.datasets import features as F
-from cathlog.datasets.source import (
+from cathlog.datasets.recordings import (
     EXPERT_SOURCES,
     Episode,
     EpisodeFrames,

@@ -21,7 +21,7 @@ import cv2
 import numpy as np
 
 from cathlog import constants as K
-from cathlog.datasets.source import Episode, Outcome
+from cathlog.datasets.recordings import Episode, Outcome
 from cathlog.record import schema as s
 
 IMAGE_MODES = ("video", "image", "none")

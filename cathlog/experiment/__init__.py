@@ -15,8 +15,9 @@ folders and configs, ``plan.json``), :mod:`~.tasks` (one run in a worker), :mod:
 """
 
 from cathlog.experiment.config import PROFILES, ExperimentConfig, profile_config
+from cathlog.experiment.folder import ExperimentResult
 from cathlog.experiment.plan import Plan, Task, build_plan, read_plan
-from cathlog.experiment.runner import ExperimentResult, run_experiment
+from cathlog.experiment.runner import run_experiment
 from cathlog.experiment.tasks import TaskCall, execute_task, is_done
 
 __all__ = [

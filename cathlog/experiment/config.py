@@ -277,7 +277,7 @@ def check_phantom(phantom: str, flag: str) -> None:
     ``family:NAME``, is passed through: the env checks it)."""
     if ":" in phantom and not Path(phantom).exists():
         return
-    from cathlog.sim.phantom import load_phantom
+    from cathlog.sim.catalog import load_phantom
 
     try:
         load_phantom(phantom)

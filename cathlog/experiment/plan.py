@@ -20,7 +20,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import os
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,6 +32,7 @@ from cathlog.experiment.config import (
     parse_assignments,
     train_defaults,
 )
+from cathlog.fileio import write_json_atomic
 
 FORMAT = "cathlog.experiment/1"
 PLAN_FILE = "plan.json"
@@ -174,8 +174,8 @@ def build_plan(config: ExperimentConfig) -> Plan:
     """Every task of the study, in a fixed order (module docstring); checks the phantoms and
     every run's config before anything is written."""
     from cathlog.datasets import ConvertConfig
-    from cathlog.record.cli import RecordConfig
     from cathlog.record.schema import FRAME_FORMATS
+    from cathlog.record.session import RecordConfig
     from cathlog.train.algorithms import get_algorithm
     from cathlog.train.config import EvalConfig
 
@@ -286,12 +286,6 @@ def _jsonable(data: Any) -> Any:
 
 
 # --- plan.json -----------------------------------------------------------------------------------
-
-
-def write_json_atomic(path: Path, data: Any) -> None:
-    tmp = path.with_name(f".{path.name}.partial")
-    tmp.write_text(json.dumps(data, indent=2, default=str) + "\n")
-    os.replace(tmp, path)
 
 
 def write_plan(root: Path, plan: Plan) -> Path:

@@ -21,9 +21,9 @@ from typing import IO
 
 from cathlog.errors import CathlogError
 from cathlog.experiment.config import ExperimentConfig
-from cathlog.experiment.plan import write_json_atomic
-from cathlog.experiment.runner import REPORT, STUDY_ENTRIES, VIEWS, ExperimentResult, folder_bytes
+from cathlog.experiment.folder import REPORT, STUDY_ENTRIES, VIEWS, ExperimentResult, folder_bytes
 from cathlog.experiment.tasks import MARKER, is_done
+from cathlog.fileio import write_json_atomic
 
 REPORT_MARKER = "experiment-report.json"
 RESULTS_FILE = "results.md"  # the results table as printed

@@ -1,6 +1,6 @@
 """One task, run in a worker process (local or a Ray task): ``execute_task(call) -> dict``.
 
-Each kind calls cathlog's own API, never the CLI: ``cathlog.record.cli.run`` (the
+Each kind calls cathlog's own API, never the CLI: ``cathlog.record.session.run`` (the
 demonstrator), ``cathlog.datasets.convert``, ``cathlog.train.train``,
 ``cathlog.train.evaluate``. A task
 
@@ -31,7 +31,8 @@ from pathlib import Path
 from typing import Any
 
 from cathlog.errors import ExperimentError
-from cathlog.experiment.plan import PLAN_FILE, Task, write_json_atomic
+from cathlog.experiment.plan import PLAN_FILE, Task
+from cathlog.fileio import write_json_atomic
 
 MARKER = "experiment-task.json"
 LOGS = "logs"
@@ -163,7 +164,7 @@ def execute_task(call: TaskCall) -> dict[str, Any]:
 
 
 def _expert(root: Path, task: Task) -> dict[str, Any]:
-    from cathlog.record.cli import RecordConfig, run
+    from cathlog.record.session import RecordConfig, run
 
     config = RecordConfig(**{**task.config, "out": str(root / task.config["out"])})
     r = run(config, progress=False)

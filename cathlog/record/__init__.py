@@ -10,7 +10,7 @@ here, so that ``schema`` and the recorder load without pandas):
 * :mod:`cathlog.record.wrapper` — :class:`RecordEpisodes`, the Gymnasium wrapper;
 * :mod:`cathlog.record.reader` — ``read_steps``, ``read_episodes``, ``iter_frames``, ...;
 * :mod:`cathlog.record.recover` — ``recover(src, dst)`` for cut-off recordings;
-* :mod:`cathlog.record.cli`, :mod:`cathlog.record.recover_cli` — the ``record`` and
+* :mod:`cathlog.record.session`, :mod:`cathlog.record.recover_cli` — the ``record`` and
   ``recover`` verbs.
 """
 

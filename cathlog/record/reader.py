@@ -31,6 +31,7 @@ from mcap.decoder import DecoderFactory
 from mcap.reader import McapReader, make_reader
 from mcap.records import Schema
 
+from cathlog import fileio
 from cathlog.errors import RecordingError
 from cathlog.record import schema as s
 from cathlog.record.frames import FrameDecoder
@@ -132,12 +133,13 @@ def _check_version(path: Path, metadata: dict[str, dict[str, str]]) -> None:
 
 
 def recording_files(paths: PathsLike) -> list[Path]:
-    """The ``.mcap`` files named by ``paths`` (folders expand to their sorted ``*.mcap``)."""
+    """The ``.mcap`` files named by ``paths`` (folders expand to their sorted ``*.mcap``, where
+    ``X.recovered.mcap`` stands for ``X.mcap``: :func:`cathlog.fileio.recording_files`)."""
     items = [paths] if isinstance(paths, str | os.PathLike) else list(paths)
     files: list[Path] = []
     for item in map(Path, items):
         if item.is_dir():
-            found = sorted(item.glob("*.mcap"))
+            found = fileio.recording_files(item)
             if not found:
                 raise RecordingError(f"folder {item} holds no .mcap recording")
             files.extend(found)

@@ -21,6 +21,7 @@ from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
 
 from cathlog.errors import RecordingError
+from cathlog.fileio import recovered_path
 from cathlog.record import schema as s
 
 
@@ -46,7 +47,7 @@ class RecoveryReport(NamedTuple):
 
 def default_destination(src: Path) -> Path:
     """``run.mcap`` -> ``run.recovered.mcap`` beside it."""
-    return src.with_name(f"{src.stem}.recovered{src.suffix or '.mcap'}")
+    return recovered_path(src)
 
 
 def _records(stream: BinaryIO, cut: list[str]) -> Iterator[McapRecord]:

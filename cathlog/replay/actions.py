@@ -93,23 +93,9 @@ class EpisodeReplay:
         return f"{head}: differs at {d}{tail}"
 
     def result(self) -> s.ReplayResult:
-        d = self.tally.reported
         stats = {f"max_diff.{k}": v for k, v in sorted(self.tally.largest.items())}
         stats.update(steps=float(self.steps), moves=float(self.moves))
-        return s.ReplayResult(
-            episode=self.episode,
-            mode=MODE,
-            verdict=self.verdict,
-            first_step=d.step if d else -1,
-            first_field=d.field if d else "",
-            recorded=repr(d.recorded) if d else "",
-            replayed=repr(d.replayed) if d else "",
-            difference=d.size if d else math.nan,
-            compared=self.tally.compared,
-            differing=self.tally.differing,
-            stats=stats,
-            sim_time_s=self.sim_time_s,
-        )
+        return self.tally.result(self.episode, MODE, self.verdict, stats, self.sim_time_s)
 
 
 class _Capture:

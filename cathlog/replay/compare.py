@@ -171,3 +171,24 @@ class Tally:
     def reported(self) -> Difference | None:
         """The difference to name: the first beyond the tolerance, else the first."""
         return self.first_beyond or self.first
+
+    def result(
+        self, episode: int, mode: str, verdict: str, stats: dict[str, float], sim_time_s: float
+    ) -> s.ReplayResult:
+        """The episode's ``/replay/result`` record: the verdict, the difference to name (the
+        first beyond the tolerance, else the first) and the counts, with the mode's stats."""
+        d = self.reported
+        return s.ReplayResult(
+            episode=episode,
+            mode=mode,
+            verdict=verdict,
+            first_step=d.step if d else -1,
+            first_field=d.field if d else "",
+            recorded=repr(d.recorded) if d else "",
+            replayed=repr(d.replayed) if d else "",
+            difference=d.size if d else math.nan,
+            compared=self.compared,
+            differing=self.differing,
+            stats=stats,
+            sim_time_s=sim_time_s,
+        )

@@ -77,21 +77,7 @@ class CorrectionEpisode:
         )
 
     def result(self) -> s.ReplayResult:
-        d = self.tally.reported
-        return s.ReplayResult(
-            episode=self.episode,
-            mode=MODE,
-            verdict=self.verdict,
-            first_step=d.step if d else -1,
-            first_field=d.field if d else "",
-            recorded=repr(d.recorded) if d else "",
-            replayed=repr(d.replayed) if d else "",
-            difference=d.size if d else math.nan,
-            compared=self.tally.compared,
-            differing=self.tally.differing,
-            stats=self.stats(),
-            sim_time_s=self.sim_time_s,
-        )
+        return self.tally.result(self.episode, MODE, self.verdict, self.stats(), self.sim_time_s)
 
 
 def correction_stats(diffs: list[s.FuzzyDiff]) -> dict[str, float]:

@@ -10,7 +10,6 @@ not MCAP, cut off, or of an unknown schema version.
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 import os
 import typing
@@ -21,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from cathlog.errors import ConfigError, PhantomError, ReplayError
+from cathlog.fileio import sha256_file
 from cathlog.record import reader
 from cathlog.record import schema as s
 
@@ -51,15 +51,6 @@ class Source:
                 return start, log_time
             start = log_time + 1  # the next reset comes 1 ns later (see the writer)
         raise AssertionError(f"episode {episode} was checked by select_episodes")
-
-
-def sha256_file(path: Path, block: int = 1 << 20) -> str:
-    """Hex SHA-256 of a file's bytes, read in blocks."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as stream:
-        while chunk := stream.read(block):
-            digest.update(chunk)
-    return digest.hexdigest()
 
 
 def open_source(path: str | os.PathLike[str]) -> Source:
@@ -119,7 +110,8 @@ def source_phantom(source: Source, override: str | None = None):
     phantom changed since), else the config's name or path; ``override`` (``--phantom``)
     replaces both. None for an anatomy family (``family:renal``): the env regenerates each
     episode's anatomy from its seed."""
-    from cathlog.sim.phantom import load_phantom, parse_phantom
+    from cathlog.sim.catalog import load_phantom
+    from cathlog.sim.phantom import parse_phantom
 
     if override:
         return load_phantom(override)

@@ -1,6 +1,6 @@
 """``--mode perception``: the perception pipeline again, offline, on a recording's frames.
 
-No simulator runs. The recorded frames come from a :class:`~cathlog.replay.source.
+No simulator runs. The recorded frames come from a :class:`~cathlog.replay.recorded_frames.
 RecordedFrames` source into the same :class:`~cathlog.vision.perception.Perceiver` the env
 uses (segmenter, skeleton, tip, D, the tracker's ROI and reuse of the last valid pose, the
 roadmap's bifurcations), set up as the recording's env was (``config["env"]``: the camera's
@@ -43,7 +43,7 @@ from cathlog.record.wrapper import decimate
 from cathlog.replay import load
 from cathlog.replay.compare import Tally, differences
 from cathlog.replay.output import ReplayWriter
-from cathlog.replay.source import RecordedFrames
+from cathlog.replay.recorded_frames import RecordedFrames
 from cathlog.vision.tracker import SOURCE_FRESH, SOURCE_REACQUIRED
 
 MODE = "perception"
@@ -108,21 +108,7 @@ class PerceptionEpisode:
         return f"{head}: " + ", ".join(parts)
 
     def result(self) -> s.ReplayResult:
-        d = self.tally.reported
-        return s.ReplayResult(
-            episode=self.episode,
-            mode=MODE,
-            verdict=self.verdict,
-            first_step=d.step if d else -1,
-            first_field=d.field if d else "",
-            recorded=repr(d.recorded) if d else "",
-            replayed=repr(d.replayed) if d else "",
-            difference=d.size if d else math.nan,
-            compared=self.tally.compared,
-            differing=self.tally.differing,
-            stats=self.stats(),
-            sim_time_s=self.sim_time_s,
-        )
+        return self.tally.result(self.episode, MODE, self.verdict, self.stats(), self.sim_time_s)
 
 
 ERROR_FIELDS = (

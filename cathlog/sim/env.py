@@ -68,8 +68,9 @@ from cathlog import constants as K
 from cathlog.errors import ActionError, CathlogError, ConfigError
 from cathlog.sim import families
 from cathlog.sim.camera import Camera, CameraConfig, Frame
+from cathlog.sim.catalog import load_phantom
 from cathlog.sim.catheter import CatheterConfig, CatheterSim
-from cathlog.sim.phantom import Phantom, load_phantom
+from cathlog.sim.phantom import Phantom
 from cathlog.vision.perception import PerceptionConfig
 
 NEXT_BIFURCATION_SCALE_PX = 400.0
@@ -346,7 +347,7 @@ class BifurcationNavEnv(gym.Env):
     def reacquire(self) -> Frame:
         """A fresh frame of the same state (the robot pauses and grabs another image); it
         becomes the state's frame (the one recorded). With :meth:`frame`, this makes the env
-        a :class:`~cathlog.vision.source.FrameSource` for its own perception."""
+        a :class:`~cathlog.vision.frame_source.FrameSource` for its own perception."""
         self._frame = self.camera.render(self.sim, self._camera_rng)
         return self._frame
 

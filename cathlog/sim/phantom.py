@@ -193,19 +193,15 @@ def builtin_names() -> list[str]:
 
 
 def load_phantom(name_or_path: str | Path) -> Phantom:
-    """Load a built-in phantom by name (``renal``), a ``cathlog.phantom/1`` file by path, or one
-    generated anatomy (``family:renal?pool=1&seed=5``, :mod:`cathlog.sim.families`)."""
+    """Load a built-in phantom by name (``renal``) or a ``cathlog.phantom/1`` file by path. A
+    generated anatomy (``family:renal?pool=1&seed=5``) is loaded by
+    :func:`cathlog.sim.catalog.load_phantom`, which also takes these."""
     text_path = str(name_or_path)
     if text_path.startswith("family:"):
-        from cathlog.sim import families  # imports this module: loaded on demand
-
-        spec = families.parse_family(text_path)
-        if spec.pool != 1:
-            raise PhantomError(
-                f"phantom {text_path!r} is a family of anatomies, not one phantom; name one "
-                f"with {families.PREFIX}{spec.family}?pool=1&seed=S (the anatomy of seed S)"
-            )
-        return families.generate(spec.family, spec.pool_seed).phantom
+        raise PhantomError(
+            f"phantom {text_path!r} names a generated anatomy: load it with "
+            "cathlog.sim.catalog.load_phantom (this loader reads built-ins and files)"
+        )
     if text_path in builtin_names():
         folder = resources.files("cathlog.sim") / BUILTIN_DIR
         text = (folder / f"{text_path}.json").read_text()

@@ -28,9 +28,10 @@ from typing import Any
 import numpy as np
 
 from cathlog.errors import ConfigError
+from cathlog.fileio import write_json_atomic
 from cathlog.sim.families import phantom_label
 from cathlog.train.config import EvalConfig, TrainConfig, train_config_from_dict
-from cathlog.train.run import EPISODES_FILE, _write_episodes, write_json_atomic
+from cathlog.train.run import EPISODES_FILE, _write_episodes
 
 RECORDING_FILE = "eval.mcap"
 CONFIG_FILE = "eval-config.json"
@@ -118,7 +119,7 @@ def evaluate(config: EvalConfig) -> EvalResult:
     from cathlog.control.rollout import run_episode
     from cathlog.progress import progress
     from cathlog.record import schema as s
-    from cathlog.record.cli import run_phantom_file
+    from cathlog.record.session import run_phantom_file
     from cathlog.record.writer import Recorder
     from cathlog.train.checkpoint import load_checkpoint
     from cathlog.train.envs import make_train_env

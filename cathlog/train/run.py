@@ -17,8 +17,6 @@ same config gives the same recording on the CPU, so runs can go to parallel proc
 from __future__ import annotations
 
 import dataclasses
-import json
-import os
 import shutil
 import time
 from dataclasses import dataclass
@@ -28,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from cathlog.errors import ConfigError
+from cathlog.fileio import write_json_atomic
 from cathlog.train.config import TrainConfig
 from cathlog.train.expert_data import ExpertData, load_expert_data
 from cathlog.train.schedule import HybridSchedule, TrainClock
@@ -88,15 +87,9 @@ def prepare_out(out: Path, overwrite: bool) -> Path:
     return out
 
 
-def write_json_atomic(path: Path, data: Any) -> None:
-    tmp = path.with_name(f".{path.name}.partial")
-    tmp.write_text(json.dumps(data, indent=2, default=str) + "\n")
-    os.replace(tmp, path)
-
-
 def _recorder(config: TrainConfig, out: Path, phantom: str):
     from cathlog.record import schema as s
-    from cathlog.record.cli import run_phantom_file
+    from cathlog.record.session import run_phantom_file
     from cathlog.record.writer import Recorder
     from cathlog.train.envs import loop_config_sections
 

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from cathlog.errors import ConfigError
+from cathlog.vision.frame_source import FrameSource, image_of
 from cathlog.vision.pose import PoseEstimate, estimate_pose
 from cathlog.vision.roadmap import (
     JunctionMap,
@@ -24,7 +25,6 @@ from cathlog.vision.roadmap import (
     roadmap_junctions,
 )
 from cathlog.vision.segment import Segmenter, ThresholdSegmenter
-from cathlog.vision.source import FrameSource, image_of
 from cathlog.vision.tracker import PoseTracker, TrackerConfig, TrackResult
 
 
@@ -111,7 +111,7 @@ class Perceiver:
         bend_px: the catheter's bend length in the image, px (the robot knows its catheter).
         vessel_mask: (H, W) bool mask of the lumens, as the camera sees them (used with
             ``junctions="mask"``).
-        source: where frames come from (:class:`~cathlog.vision.source.FrameSource`): the
+        source: where frames come from (:class:`~cathlog.vision.frame_source.FrameSource`): the
             current state's frame, and a fresh one after a failed detection (none from a
             recording: then the last valid pose is reused at once).
         roadmap: (H, W) uint8 contrast roadmap image, taken before the catheter went in (used

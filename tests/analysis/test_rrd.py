@@ -24,7 +24,7 @@ RERUN = shutil.which("rerun", path=str(Path(sys.executable).parent)) or shutil.w
 @pytest.fixture(scope="module")
 def recording(tmp_path_factory) -> Path:
     """Two episodes of the expert demonstrator: frames, corrections, fuzzy steps, crossings."""
-    from cathlog.record.cli import RecordConfig, run
+    from cathlog.record.session import RecordConfig, run
 
     out = tmp_path_factory.mktemp("rec")
     run(RecordConfig(policy="expert", episodes=2, out=str(out), seed=1), progress=False)

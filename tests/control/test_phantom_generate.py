@@ -13,9 +13,9 @@ from cathlog.control.phantom_generate import GenerateConfig, generate_phantoms
 from cathlog.control.rollout import run_episode
 from cathlog.control.solvable import SolvableConfig, Verdict, check_solvable
 from cathlog.errors import ConfigError
+from cathlog.sim.catalog import load_phantom
 from cathlog.sim.env import BifurcationNavEnv
 from cathlog.sim.families import generate
-from cathlog.sim.phantom import load_phantom
 
 
 def test_generate_writes_the_family_seeds_files_and_a_report(tmp_path):

@@ -1,10 +1,11 @@
 import numpy as np
 import pytest
 
-from cathlog.control.rollout import CheckpointPolicy, make_policy, run_episodes, summarize
+from cathlog.control.rollout import run_episodes, summarize
 from cathlog.errors import CheckpointError, ConfigError
 from cathlog.sim.camera import CameraConfig
 from cathlog.sim.env import BifurcationNavEnv
+from cathlog.train.policy import CheckpointPolicy, make_policy
 
 
 def _env(**kw):

@@ -214,7 +214,7 @@ def test_frame_every_holds_the_latest_frame_and_says_how_old(tmp_path):
 @pytest.mark.slow
 def test_real_expert_recording_to_video_dataset(tmp_path):
     """`cathlog record --policy expert` -> `--images video`: the study's expert dataset."""
-    from cathlog.record.cli import RecordConfig, run
+    from cathlog.record.session import RecordConfig, run
 
     rec = run(RecordConfig(policy="expert", episodes=2, out=str(tmp_path / "rec")), progress=False)
     out = tmp_path / "ds"

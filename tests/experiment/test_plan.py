@@ -9,8 +9,8 @@ import pytest
 from cathlog.cli import main
 from cathlog.errors import ConfigError, ExperimentError
 from cathlog.experiment import build_plan, profile_config
+from cathlog.experiment.folder import prepare_study
 from cathlog.experiment.plan import read_plan
-from cathlog.experiment.runner import prepare_study
 from cathlog.train import ALGORITHMS
 from tests.experiment.conftest import tiny
 

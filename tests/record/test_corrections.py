@@ -63,7 +63,7 @@ def test_cathlog_record_policy_expert(tmp_path, capsys):
 
 
 def test_recorded_corrections_replay_the_same_targets(tmp_path):
-    from cathlog.control.expert import ReplayExpert
+    from cathlog.record.expert_replay import replay_expert
 
     def episode(expert=None):
         env = BifurcationNavEnv(
@@ -76,7 +76,7 @@ def test_recorded_corrections_replay_the_same_targets(tmp_path):
         return result, reader.read_corrections(path)
 
     original, recorded = episode()
-    replay = ReplayExpert.from_recording(tmp_path / "run-True.mcap")
+    replay = replay_expert(tmp_path / "run-True.mcap")
     assert len(replay) == len(recorded) >= 2
     replayed, again = episode(replay)
     assert replayed.success == original.success
@@ -86,7 +86,7 @@ def test_recorded_corrections_replay_the_same_targets(tmp_path):
 
 
 def test_the_side_and_the_encoder_are_recorded_and_replayed(tmp_path):
-    from cathlog.control.expert import ReplayExpert
+    from cathlog.record.expert_replay import replay_expert
 
     env = BifurcationNavEnv(
         phantom="carotid", camera=CameraConfig(width_px=192, height_px=144), obs_mode="privileged"
@@ -102,5 +102,5 @@ def test_the_side_and_the_encoder_are_recorded_and_replayed(tmp_path):
     row = corrections.iloc[0]
     assert row["encoder_final_deg"] == fuzzy["encoder_deg"].iloc[-1] != row["encoder_start_deg"]
     assert fuzzy["side_estimate"].iloc[-1] == -1
-    replay = ReplayExpert.from_recording(path)
+    replay = replay_expert(path)
     assert [t.side for t in replay._targets.values()] == [-1]

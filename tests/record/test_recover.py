@@ -84,7 +84,7 @@ def test_recover_of_a_non_mcap_file(tmp_path):
 def test_recover_verb_prints_the_report(tmp_path, capsys):
     import argparse
 
-    from cathlog.record import recover_cli
+    from cathlog.commands import recover as recover_cli
 
     src = tmp_path / "run.mcap"
     _crashed(src, complete=1)

@@ -92,8 +92,8 @@ def test_recording_does_not_change_the_episodes(tmp_path):
 
 
 def test_record_verb_writes_run_and_config_and_refuses_to_overwrite(tmp_path, capsys):
+    from cathlog.commands import record as cli
     from cathlog.errors import RecordingError
-    from cathlog.record import cli
 
     parser = argparse.ArgumentParser()
     cli.add_arguments(parser)
@@ -192,7 +192,7 @@ def test_each_episode_names_its_anatomy_and_a_generated_one_is_attached(tmp_path
 def test_a_hand_made_phantom_is_named_by_its_hash(tmp_path):
     import hashlib
 
-    from cathlog.sim.phantom import load_phantom
+    from cathlog.sim.catalog import load_phantom
 
     path = tmp_path / "run.mcap"
     with Recorder(path, seed=0) as rec:

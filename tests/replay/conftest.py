@@ -9,7 +9,7 @@ import pytest
 
 from cathlog import constants as K
 from cathlog.control.rollout import make_policy, run_episode
-from cathlog.record.cli import RecordConfig, run
+from cathlog.record.session import RecordConfig, run
 from cathlog.record.wrapper import RecordEpisodes
 from cathlog.record.writer import Recorder
 
@@ -58,7 +58,7 @@ def truthless_recording(tmp_path_factory) -> Path:
     """Two heuristic episodes whose perception records carry no ground truth."""
     from dataclasses import asdict
 
-    from cathlog.record.cli import phantom_file
+    from cathlog.record.session import phantom_file
     from cathlog.sim.env import BifurcationNavEnv
 
     path = tmp_path_factory.mktemp("truthless") / "run.mcap"

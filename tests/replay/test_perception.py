@@ -92,8 +92,8 @@ def test_frames_of_another_size_than_the_camera_config_are_refused(expert_record
 
 
 def test_recorded_frames_are_a_frame_source_that_cannot_reacquire(expert_recording):
-    from cathlog.replay.source import RecordedFrames
-    from cathlog.vision.source import FrameSource
+    from cathlog.replay.recorded_frames import RecordedFrames
+    from cathlog.vision.frame_source import FrameSource
 
     frames = RecordedFrames(expert_recording)
     assert isinstance(frames, FrameSource)

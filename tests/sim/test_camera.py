@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 
 from cathlog.sim.camera import Camera, CameraConfig
+from cathlog.sim.catalog import load_phantom
 from cathlog.sim.catheter import CatheterSim
-from cathlog.sim.phantom import load_phantom
 
 
 @pytest.fixture

@@ -181,7 +181,7 @@ def test_a_loaded_generated_phantom_names_its_family_in_the_config():
 
 
 def test_load_phantom_reads_one_generated_anatomy_and_refuses_a_whole_family():
-    from cathlog.sim.phantom import load_phantom
+    from cathlog.sim.catalog import load_phantom
 
     assert load_phantom("family:arch?pool=1&seed=4").source == families.generate("arch", 4).text
     with pytest.raises(PhantomError, match=r"pool=1&seed=S"):

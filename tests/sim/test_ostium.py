@@ -8,8 +8,9 @@ import math
 import numpy as np
 import pytest
 
+from cathlog.sim.catalog import load_phantom
 from cathlog.sim.catheter import CatheterConfig, CatheterSim
-from cathlog.sim.phantom import load_phantom, parse_phantom
+from cathlog.sim.phantom import parse_phantom
 
 THETAS = np.radians(np.arange(-180.0, 180.0, 5.0))
 

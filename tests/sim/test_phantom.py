@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from cathlog.errors import PhantomError
-from cathlog.sim.phantom import builtin_names, load_phantom, parse_phantom
+from cathlog.sim.catalog import load_phantom
+from cathlog.sim.phantom import builtin_names, parse_phantom
 
 
 def _doc(example_y_path):

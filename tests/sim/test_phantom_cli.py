@@ -9,7 +9,8 @@ import cv2
 import pytest
 
 from cathlog.cli import main
-from cathlog.sim.phantom import builtin_names, load_phantom
+from cathlog.sim.catalog import load_phantom
+from cathlog.sim.phantom import builtin_names
 from cathlog.sim.phantom_view import describe_phantom, draw_phantom, inspect_phantom
 
 DATA = Path(__file__).resolve().parents[1] / "data"

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from cathlog.errors import ExpertDataError
-from cathlog.record.cli import RecordConfig
-from cathlog.record.cli import run as record
+from cathlog.record.session import RecordConfig
+from cathlog.record.session import run as record
 from cathlog.train import train
 from cathlog.train.expert_data import load_expert_data
 from tests.train.conftest import tiny_config

@@ -123,8 +123,8 @@ def test_a_training_recording_has_frames_crossings_and_replays_identically(tmp_p
     """Training records JPEG frames (FrameConfig.TRAINING), the deviation from the expert
     pose at each crossing for every algorithm, and what `cathlog replay` needs to re-run it."""
     from cathlog.record.reader import read_frame
-    from cathlog.replay.cli import ReplayConfig
-    from cathlog.replay.cli import run as replay
+    from cathlog.replay.flow import ReplayConfig
+    from cathlog.replay.flow import run as replay
 
     config = tiny_config(tmp_path, "sac-eil", env=dataclasses.replace(TINY_ENV, obs_mode="image"))
     result = train(config, expert=expert)

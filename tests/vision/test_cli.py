@@ -4,7 +4,7 @@ import pytest
 
 from cathlog.cli import main
 from cathlog.errors import ConfigError
-from cathlog.vision.cli import VisionEvalConfig, VisionTrainConfig, evaluate, train
+from cathlog.train.segmenter import VisionEvalConfig, VisionTrainConfig, evaluate, train
 from cathlog.vision.perception import PerceptionConfig, make_segmenter
 
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from cathlog.sim.catheter import CatheterConfig
-from cathlog.sim.frames import generate_frames
+from cathlog.sim.labelled_frames import generate_frames
 from cathlog.vision import estimate_pose
 
 

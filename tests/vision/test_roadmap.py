@@ -53,7 +53,7 @@ def test_nearest_bifurcation_ahead_ignores_those_behind():
 
 def test_refined_junctions_sit_where_the_simulated_centerlines_meet():
     from cathlog.sim.camera import Camera
-    from cathlog.sim.phantom import load_phantom
+    from cathlog.sim.catalog import load_phantom
 
     phantom = load_phantom("tortuous")
     camera = Camera(phantom)
@@ -93,7 +93,8 @@ def test_two_side_branches_close_together_stay_two_junctions():
 @pytest.fixture(scope="module")
 def builtin_roadmaps():
     from cathlog.sim.camera import Camera
-    from cathlog.sim.phantom import builtin_names, load_phantom
+    from cathlog.sim.catalog import load_phantom
+    from cathlog.sim.phantom import builtin_names
     from cathlog.vision.roadmap import roadmap_junctions
 
     out = {}

@@ -1,7 +1,6 @@
 """``cathlog phantom``: look at phantoms before training on them.
 
-A group of subcommands, each a typed config and a function (``SUBCOMMANDS``; a generator of
-phantom families adds itself there):
+A group of subcommands, each a typed config, its flags and a function (``SUBCOMMANDS``):
 
     cathlog phantom list                        # the built-ins, one line each
     cathlog phantom show NAME|PATH --out FILE.png
@@ -21,42 +20,56 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+import cv2
+
+from cathlog.commands._flags import ConfigFlags, Flag
+from cathlog.control.phantom_generate import GenerateConfig, generate_phantoms
 from cathlog.errors import ConfigError
+from cathlog.sim.catalog import load_phantom
+from cathlog.sim.catheter import CatheterConfig, find_ostia
+from cathlog.sim.families import FAMILIES
+from cathlog.sim.phantom import builtin_names
+from cathlog.sim.phantom_view import describe_phantom, draw_phantom, inspect_phantom
 
 
 @dataclass(frozen=True)
 class PhantomListConfig:
-    json: bool = False  # one JSON object per phantom instead of a table
+    json: bool = False  # print one JSON object per phantom instead of a table
 
 
 @dataclass(frozen=True)
 class PhantomShowConfig:
-    phantom: str  # built-in name or path to a cathlog.phantom/1 file
-    out: str  # the PNG to write (its folder is created)
+    # built-in name, path to a cathlog.phantom/1 JSON file, or one generated anatomy
+    # (family:renal?pool=1&seed=S)
+    phantom: str
+    out: str  # the PNG to write, e.g. phantom.png (its folder is created)
 
     def __post_init__(self) -> None:
         if not self.out.lower().endswith(".png"):
             raise ConfigError(f"--out must name a .png file, got {self.out!r}")
 
 
-def _add_list(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--json", action="store_true", help="one JSON object per phantom")
-
-
-def _add_show(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        "phantom",
-        help="built-in name, path to a cathlog.phantom/1 JSON file, or one generated anatomy "
-        "(family:renal?pool=1&seed=S)",
-    )
-    parser.add_argument("--out", required=True, help="the PNG to write, e.g. phantom.png")
+LIST_FLAGS = ConfigFlags(PhantomListConfig)
+SHOW_FLAGS = ConfigFlags(PhantomShowConfig, [Flag("phantom", "phantom"), "out"])
+GENERATE_FLAGS = ConfigFlags(
+    GenerateConfig,
+    [
+        Flag("family", choices=tuple(FAMILIES)),
+        "seed",
+        "count",
+        "out",
+        "check",
+        "check_episodes",
+        "max_seeds",
+        "jobs",
+        "overwrite",
+        "sheet",
+    ],
+)
 
 
 def run_list(args: argparse.Namespace) -> int:
-    from cathlog.sim.catheter import CatheterConfig, find_ostia
-    from cathlog.sim.phantom import builtin_names, load_phantom
-
-    config = PhantomListConfig(args.json)
+    config = LIST_FLAGS.build(args)
     takeoff = CatheterConfig().ostium_takeoff_deg
     for name in builtin_names():
         p = load_phantom(name)
@@ -84,12 +97,7 @@ def run_list(args: argparse.Namespace) -> int:
 
 
 def run_show(args: argparse.Namespace) -> int:
-    import cv2
-
-    from cathlog.sim.phantom import load_phantom
-    from cathlog.sim.phantom_view import describe_phantom, draw_phantom, inspect_phantom
-
-    config = PhantomShowConfig(args.phantom, args.out)
+    config = SHOW_FLAGS.build(args)
     phantom = load_phantom(config.phantom)
     view = inspect_phantom(phantom)
     for line in describe_phantom(view):
@@ -112,30 +120,31 @@ def run_show(args: argparse.Namespace) -> int:
     return 0
 
 
-def _add_generate(parser: argparse.ArgumentParser) -> None:
-    # the generator's verb runs the expert demonstrator: it lives in cathlog.control
-    from cathlog.control.phantom_generate import add_arguments
-
-    add_arguments(parser)
-
-
 def run_generate(args: argparse.Namespace) -> int:
-    from cathlog.control.phantom_generate import main
-
-    return main(args)
+    config = GENERATE_FLAGS.build(args)
+    report = generate_phantoms(config)
+    t = report["totals"]
+    print(
+        f"wrote {t['accepted']} {config.family} phantoms to {config.out} from seeds "
+        f"{config.seed}..{t['last_seed']}: {t['expert_rejected']} rejected by the expert "
+        f"({t['expert_rejected_fraction']:.1%}), {t['geometric_rejections']} candidates redrawn "
+        f"by the geometric checks; {t['generate_ms_mean']:.0f} ms to generate a phantom, "
+        f"{t['check_s_mean']:.2f} s to check it"
+    )
+    return 0
 
 
 # subcommand -> (help, add its flags, run it)
-SUBCOMMANDS: dict[str, tuple[str, Callable, Callable]] = {
-    "list": ("list the built-in phantoms, one line each", _add_list, run_list),
+SUBCOMMANDS: dict[str, tuple[str, ConfigFlags, Callable]] = {
+    "list": ("list the built-in phantoms, one line each", LIST_FLAGS, run_list),
     "show": (
         "draw a phantom as the camera sees it, with its junctions found in the image",
-        _add_show,
+        SHOW_FLAGS,
         run_show,
     ),
     "generate": (
         "write solvable phantoms of an anatomy family (renal, arch, bifurcation)",
-        _add_generate,
+        GENERATE_FLAGS,
         run_generate,
     ),
 }
@@ -143,8 +152,8 @@ SUBCOMMANDS: dict[str, tuple[str, Callable, Callable]] = {
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="phantom_command", metavar="COMMAND", required=True)
-    for name, (help_text, add, _run) in SUBCOMMANDS.items():
-        add(sub.add_parser(name, help=help_text, description=help_text))
+    for name, (help_text, flags, _run) in SUBCOMMANDS.items():
+        flags.add_to(sub.add_parser(name, help=help_text, description=help_text))
 
 
 def main(args: argparse.Namespace) -> int:

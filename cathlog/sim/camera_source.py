@@ -1,6 +1,6 @@
 """The simulator's camera as a frame source for a helper of the env (the correction loop).
 
-:class:`SimCamera` implements :class:`cathlog.vision.source.FrameSource` over a
+:class:`SimCamera` implements :class:`cathlog.vision.frame_source.FrameSource` over a
 :class:`~cathlog.sim.env.BifurcationNavEnv`: ``frame()`` is the env's frame of the current
 state (the env's camera stream, rendered at most once per state, the frame the recorder
 writes); ``reacquire()`` renders the same state again from a generator of its own, spawned

@@ -1,7 +1,7 @@
 import numpy as np
 
 from cathlog.sim.camera import CameraConfig
-from cathlog.sim.frames import generate_frames
+from cathlog.sim.labelled_frames import generate_frames
 
 
 def test_generated_frames_carry_their_ground_truth():

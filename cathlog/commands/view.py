@@ -18,14 +18,17 @@ import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from cathlog.analysis.rrd import export_episodes
+from cathlog.commands._flags import ConfigFlags, Flag
 from cathlog.errors import ConfigError
 
 
 @dataclass(frozen=True)
 class ViewConfig:
     recording: str  # a .mcap file, or a split run's folder
-    episode: int | None = None  # the episode to export; None: every episode
-    out: str = ""  # the .rrd; "": beside the recording (run.rrd, run-episode00003.rrd)
+    episode: int | None = None  # the episode to export (numbered from 0); none: every episode
+    # the .rrd; "" = beside the recording: REC.rrd, or REC-episode00003.rrd with --episode 3
+    out: str = ""
     spawn: bool = False  # open the rerun viewer on the file
     jpeg_quality: int = 90  # camera frames as JPEG of this quality; 0: raw pixels
 
@@ -50,27 +53,18 @@ class ViewConfig:
         return folder / f"{stem}{suffix}.rrd"
 
 
+FLAGS = ConfigFlags(
+    ViewConfig,
+    [Flag("recording", "recording", metavar="REC.mcap"), "episode", "out", "spawn", "jpeg_quality"],
+)
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    d = ViewConfig.__dataclass_fields__
-    parser.add_argument("recording", metavar="REC.mcap", help="a recording (or split run folder)")
-    parser.add_argument("--episode", type=int, default=None, help="one episode (default: all)")
-    parser.add_argument("--out", default=d["out"].default, help="the .rrd to write")
-    parser.add_argument("--spawn", action="store_true", help="open the rerun viewer on it")
-    parser.add_argument(
-        "--jpeg-quality", type=int, default=d["jpeg_quality"].default, help="0: raw frames"
-    )
+    FLAGS.add_to(parser)
 
 
 def main(args: argparse.Namespace) -> int:
-    from cathlog.analysis.rrd import export_episodes
-
-    config = ViewConfig(
-        recording=args.recording,
-        episode=args.episode,
-        out=args.out,
-        spawn=args.spawn,
-        jpeg_quality=args.jpeg_quality,
-    )
+    config = FLAGS.build(args)
     out = config.out_path
     episodes = None if config.episode is None else [config.episode]
     result = export_episodes(

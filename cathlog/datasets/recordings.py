@@ -9,7 +9,6 @@ file, in log-time order, and paired step by step.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 from collections.abc import Iterable, Iterator
@@ -22,13 +21,13 @@ import numpy as np
 
 from cathlog.constants import SOURCE_EXPERT, SOURCE_FUZZY
 from cathlog.errors import RecordingError
+from cathlog.fileio import sha256_file
 from cathlog.record import reader
 from cathlog.record import schema as s
-from cathlog.record.recover import RecoveryReport, default_destination, recover
+from cathlog.record.recover import RecoveryReport, recover
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 EXPERT_SOURCES = (SOURCE_EXPERT, SOURCE_FUZZY)
-_HASH_BLOCK = 1 << 20  # bytes read at a time to hash a source
 
 
 @dataclass(frozen=True)
@@ -66,19 +65,11 @@ class Source:
         return self.info.message_counts.get(s.TOPIC_IMAGE, 0)
 
 
-def sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        while block := f.read(_HASH_BLOCK):
-            digest.update(block)
-    return digest.hexdigest()
-
-
 def recording_files(paths: Iterable[str | os.PathLike[str]]) -> list[Path]:
     """The ``.mcap`` files of ``paths`` (a run folder expands to its sorted ``*.mcap``).
 
-    In a folder, ``X.mcap`` is replaced by ``X.recovered.mcap`` when both are there (what
-    ``cathlog recover`` writes beside a cut-off recording).
+    In a folder, ``X.mcap`` is replaced by ``X.recovered.mcap`` when both are there
+    (:func:`cathlog.fileio.recording_files`, the rule every reader of a folder follows).
     """
     files: list[Path] = []
     for item in map(Path, paths):
@@ -89,9 +80,7 @@ def recording_files(paths: Iterable[str | os.PathLike[str]]) -> list[Path]:
         if not item.is_dir():
             files.append(item)
             continue
-        found = reader.recording_files(item)
-        recovered = {p for p in found if p.name.endswith(".recovered.mcap")}
-        files.extend(p for p in found if p in recovered or default_destination(p) not in recovered)
+        files.extend(reader.recording_files(item))
     # a file named twice (itself and its folder) would put its episodes in twice
     unique: dict[Path, Path] = {}
     for f in files:
@@ -132,7 +121,7 @@ def open_source(path: Path, *, recover_into: Path | None = None) -> Source:
                 "(recover=True in ConvertConfig)"
             ) from err
         raise
-    return Source(path, read, info, sha256(path), path.stat().st_size, recovery)
+    return Source(path, read, info, sha256_file(path), path.stat().st_size, recovery)
 
 
 def phantom_attachment(source: Source) -> bytes:

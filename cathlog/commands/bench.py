@@ -12,19 +12,24 @@ import statistics
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
 from cathlog import constants as K
+from cathlog.commands._flags import ConfigFlags, Flag
 from cathlog.errors import ConfigError
+from cathlog.progress import progress
+from cathlog.sim.env import BifurcationNavEnv
+from cathlog.vision.perception import PerceptionConfig
 
 BENCHMARKS = ("sim",)
 
 
 @dataclass(frozen=True)
 class BenchConfig:
-    name: str  # which benchmark
-    phantom: str = K.DEFAULT_PHANTOM
+    name: Literal["sim"]  # what to measure
+    phantom: str = K.DEFAULT_PHANTOM  # built-in name, JSON path or family:NAME[?pool=N]
     steps: int = 2000  # env steps per variant per round
     rounds: int = 3  # interleaved rounds; the median is reported
 
@@ -37,16 +42,15 @@ class BenchConfig:
             raise ConfigError("--steps must be >= 10 and --rounds >= 1")
 
 
+FLAGS = ConfigFlags(BenchConfig, [Flag("name", "name"), "phantom", "steps", "rounds"])
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    d = BenchConfig("sim")
-    parser.add_argument("name", choices=BENCHMARKS, help="what to measure")
-    parser.add_argument("--phantom", default=d.phantom, help="phantom (default: %(default)s)")
-    parser.add_argument("--steps", type=int, default=d.steps, help="steps per variant per round")
-    parser.add_argument("--rounds", type=int, default=d.rounds, help="interleaved rounds")
+    FLAGS.add_to(parser)
 
 
 def main(args: argparse.Namespace) -> int:
-    config = BenchConfig(args.name, args.phantom, args.steps, args.rounds)
+    config = FLAGS.build(args)
     if config.name == "sim":
         for line in bench_sim(config):
             print(line)
@@ -69,10 +73,6 @@ def steps_per_second(env, actions: np.ndarray, per_step: Callable[[], object] | 
 def bench_sim(config: BenchConfig) -> list[str]:
     """Env steps/s at the default resolution on one core: physics only (ground-truth
     observation), with rendering, and with perception in the loop (the default image mode)."""
-    from cathlog.progress import progress
-    from cathlog.sim.env import BifurcationNavEnv
-    from cathlog.vision.perception import PerceptionConfig
-
     env = BifurcationNavEnv(phantom=config.phantom, obs_mode="privileged")
     seeing = BifurcationNavEnv(phantom=config.phantom)  # obs_mode="image"
     # the junction detector before the roadmap image: the mask's forks, straight-line distance

@@ -14,8 +14,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from cathlog.sim.camera import Camera, CameraConfig, Frame
+from cathlog.sim.catalog import load_phantom
 from cathlog.sim.catheter import CatheterConfig, CatheterSim
-from cathlog.sim.phantom import load_phantom
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""A recording as a frame source (:class:`cathlog.vision.source.FrameSource`).
+"""A recording as a frame source (:class:`cathlog.vision.frame_source.FrameSource`).
 
 The recorded frames are read only through :func:`cathlog.record.reader.iter_frames` (whatever
 encoding the recorder used), one at a time. A recording holds one frame per state, the last

@@ -1,17 +1,19 @@
-"""``cathlog vision train|eval``: train the U-Net on simulator frames; measure perception.
+"""Train the U-Net segmenter on simulator frames; measure perception against the renderer.
 
-``train`` renders labelled frames of the built-in phantoms (the paper: 400 originals, made
+The library behind ``cathlog vision train|eval`` (:mod:`cathlog.commands.vision`). It lives
+under ``train`` because it joins the simulator (labelled frames, :mod:`cathlog.sim.labelled_frames`)
+and perception (:mod:`cathlog.vision.unet`): vision itself knows nothing of the simulator.
+:func:`train` renders labelled frames of the built-in phantoms (the paper: 400 originals, made
 into 1,000 by brightness augmentation; here the originals are rendered and every training
 batch is augmented afresh: brightness, contrast, noise, blur, flips), trains the U-Net on the
 CPU and saves the checkpoint with its config, plus ``<checkpoint>.json`` with the whole run's
-config and loss curve. ``eval`` measures a segmenter against the renderer's ground truth on
+config and loss curve. :func:`evaluate` measures a segmenter against the renderer's ground truth on
 frames of other seeds and noise levels: tip, heading and bend-offset errors, mask IoU,
 detection failures and time per frame.
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import time
 from dataclasses import asdict, dataclass
@@ -20,6 +22,13 @@ from pathlib import Path
 import numpy as np
 
 from cathlog.errors import ConfigError
+from cathlog.progress import progress as progress_bar
+from cathlog.sim.catheter import CatheterConfig
+from cathlog.sim.labelled_frames import generate_frames
+from cathlog.vision.perception import make_segmenter
+from cathlog.vision.pose import estimate_pose
+from cathlog.vision.segment import mask_iou
+from cathlog.vision.unet import TrainConfig, UNetConfig, train_unet
 
 DEFAULT_CHECKPOINT = "recordings/vision/unet.pt"
 
@@ -29,12 +38,12 @@ class VisionTrainConfig:
     out: str = DEFAULT_CHECKPOINT  # checkpoint path (.pt); <out>.json gets the run's config
     originals: int = 400  # rendered training frames (the paper's 400 originals)
     steps: int = 1500  # optimiser steps, each on a freshly augmented batch
-    batch_size: int = 8
+    batch_size: int = 8  # frames per optimiser step
     crop_px: int = 128  # training crops (the catheter is in most of them)
     base_channels: int = 8  # U-Net width; 8 trains in minutes on one CPU core
-    depth: int = 3
-    seed: int = 0
-    overwrite: bool = False
+    depth: int = 3  # U-Net levels
+    seed: int = 0  # the rendered frames' and the training's seed
+    overwrite: bool = False  # replace an existing checkpoint
 
     def __post_init__(self) -> None:
         if not self.out.endswith((".pt", ".pth")):
@@ -45,11 +54,11 @@ class VisionTrainConfig:
 
 @dataclass(frozen=True)
 class VisionEvalConfig:
-    segmenter: str = "threshold"  # "threshold" or a U-Net checkpoint path
+    segmenter: str = "threshold"  # threshold or a U-Net checkpoint path
     frames: int = 200  # held-out frames
     seed: int = 1000  # other seeds than training (train uses 0...)
     noise_scale: float = 1.0  # x the camera's noise, blur and brightness variation
-    roi: bool = True  # search around the true previous tip (as in the loop) when True
+    roi: bool = True  # search around the true previous tip, as in the loop
 
     def __post_init__(self) -> None:
         if self.frames < 1:
@@ -58,57 +67,8 @@ class VisionEvalConfig:
             raise ConfigError(f"--noise-scale must be >= 0, got {self.noise_scale}")
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    sub = parser.add_subparsers(dest="action", metavar="ACTION", required=True)
-    t = sub.add_parser("train", help="train the U-Net segmenter on simulator frames")
-    d = VisionTrainConfig()
-    t.add_argument("--out", default=d.out, help="checkpoint path (default: %(default)s)")
-    t.add_argument("--originals", type=int, default=d.originals, help="rendered frames")
-    t.add_argument("--steps", type=int, default=d.steps, help="optimiser steps")
-    t.add_argument("--batch-size", type=int, default=d.batch_size)
-    t.add_argument("--crop-px", type=int, default=d.crop_px)
-    t.add_argument("--base-channels", type=int, default=d.base_channels)
-    t.add_argument("--depth", type=int, default=d.depth)
-    t.add_argument("--seed", type=int, default=d.seed)
-    t.add_argument("--overwrite", action="store_true", help="replace an existing checkpoint")
-    e = sub.add_parser("eval", help="measure a segmenter against the renderer's ground truth")
-    d2 = VisionEvalConfig()
-    e.add_argument("--segmenter", default=d2.segmenter, help="threshold or a checkpoint path")
-    e.add_argument("--frames", type=int, default=d2.frames, help="held-out frames")
-    e.add_argument("--seed", type=int, default=d2.seed)
-    e.add_argument("--noise-scale", type=float, default=d2.noise_scale)
-    e.add_argument("--no-roi", action="store_true", help="search the whole frame every time")
-
-
-def main(args: argparse.Namespace) -> int:
-    if args.action == "train":
-        config = VisionTrainConfig(
-            args.out,
-            args.originals,
-            args.steps,
-            args.batch_size,
-            args.crop_px,
-            args.base_channels,
-            args.depth,
-            args.seed,
-            args.overwrite,
-        )
-        train(config)
-    else:
-        config = VisionEvalConfig(
-            args.segmenter, args.frames, args.seed, args.noise_scale, not args.no_roi
-        )
-        for line in format_eval(config, evaluate(config)):
-            print(line)
-    return 0
-
-
 def train(config: VisionTrainConfig, progress: bool = True) -> Path:
     """Render the training frames, train, save; returns the checkpoint path."""
-    from cathlog.progress import progress as progress_bar
-    from cathlog.sim.frames import generate_frames
-    from cathlog.vision.unet import TrainConfig, UNetConfig, train_unet
-
     out = Path(config.out)
     if out.exists() and not config.overwrite:
         raise ConfigError(f"checkpoint {out} exists; pass --overwrite or choose another --out")
@@ -166,13 +126,6 @@ def train(config: VisionTrainConfig, progress: bool = True) -> Path:
 
 def evaluate(config: VisionEvalConfig, progress: bool = True) -> dict[str, float]:
     """Perception accuracy and speed on held-out frames (see the module docstring)."""
-    from cathlog.progress import progress as progress_bar
-    from cathlog.sim.catheter import CatheterConfig
-    from cathlog.sim.frames import generate_frames
-    from cathlog.vision.perception import make_segmenter
-    from cathlog.vision.pose import estimate_pose
-    from cathlog.vision.segment import mask_iou
-
     frames = generate_frames(config.frames, seed=config.seed, noise_scale=config.noise_scale)
     segmenter = make_segmenter(config.segmenter)
     bend_px = CatheterConfig().bend_length_mm / 0.1163

@@ -14,8 +14,8 @@ frame its episode, step and times; consumers that want ground truth read it with
 and treat its absence (a real camera) as unknown.
 
 Sources that exist: the simulator's camera (:class:`cathlog.sim.env.BifurcationNavEnv` itself,
-for the env's perception; :class:`cathlog.sim.source.SimCamera` for helpers such as the
-correction loop) and a recording (:class:`cathlog.replay.source.RecordedFrames`). A real
+for the env's perception; :class:`cathlog.sim.camera_source.SimCamera` for helpers such as the
+correction loop) and a recording (:class:`cathlog.replay.recorded_frames.RecordedFrames`). A real
 camera's driver implements the same two methods; nothing in ``cathlog.vision`` or
 ``cathlog.control`` changes.
 """

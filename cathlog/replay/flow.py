@@ -1,4 +1,8 @@
-"""``cathlog replay``: re-run a recording's episodes, or its perception or corrections, offline.
+"""The replay flow: re-run a recording's episodes, or its perception or corrections, offline.
+
+The library behind ``cathlog replay`` (:mod:`cathlog.commands.replay`): :func:`run` with a
+:class:`ReplayConfig`. The modes themselves are :mod:`cathlog.replay.actions`,
+:mod:`cathlog.replay.perception` and :mod:`cathlog.replay.correction`.
 
 ::
 
@@ -16,7 +20,6 @@ either can gate a change in CI; ``perception`` measures and exits 0.
 
 from __future__ import annotations
 
-import argparse
 import csv
 import json
 import math
@@ -24,9 +27,15 @@ import sys
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from cathlog.errors import ConfigError
+from cathlog.progress import progress
+from cathlog.replay import correction as C
+from cathlog.replay import load
+from cathlog.replay import perception as P
+from cathlog.replay.actions import replay_actions
+from cathlog.replay.output import REPLAY_FILE, ReplayWriter
 
 MODES = ("actions", "perception", "correction")
 CONFIG_FILE = "replay-config.json"
@@ -34,9 +43,12 @@ CONFIG_FILE = "replay-config.json"
 
 @dataclass(frozen=True)
 class ReplayConfig:
-    recording: str  # the .mcap file to replay (read only)
-    mode: str = "actions"  # actions | perception | correction
-    episodes: tuple[int, ...] = ()  # --episode N ...: the episodes to replay; () = all complete
+    recording: str  # the .mcap recording to replay (never modified)
+    # actions: re-execute and compare step by step; perception: perceive the recorded frames
+    # again; correction: feed the recorded errors to a fuzzy controller
+    mode: Literal["actions", "perception", "correction"] = "actions"
+    # the episodes to replay (numbered from 0); () = every complete one
+    episodes: tuple[int, ...] = ()
     out: str = ""  # output folder; "" = recordings/replay-<recording's folder>-<mode>
     overwrite: bool = False  # replace an earlier replay in the folder
     # absolute tolerance for numbers; None = the mode's default: 0 (bit for bit) for actions
@@ -91,69 +103,7 @@ class ReplayConfig:
     def effective_tolerance(self) -> float:
         if self.tolerance is not None:
             return self.tolerance
-        from cathlog.replay.correction import DEFAULT_TOLERANCE
-
-        return DEFAULT_TOLERANCE if self.mode == "correction" else 0.0
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("recording", help="the .mcap recording to replay (never modified)")
-    parser.add_argument(
-        "--mode",
-        default="actions",
-        choices=MODES,
-        help="actions: re-execute and compare step by step; perception: perceive the recorded "
-        "frames again; correction: feed the recorded errors to a fuzzy controller",
-    )
-    parser.add_argument(
-        "--episode",
-        type=int,
-        nargs="+",
-        default=[],
-        metavar="N",
-        help="episodes to replay (default: every complete one)",
-    )
-    parser.add_argument("--out", default="", help="output folder (default: under recordings/)")
-    parser.add_argument("--overwrite", action="store_true", help="replace an earlier replay")
-    parser.add_argument(
-        "--tolerance",
-        type=float,
-        default=None,
-        help="absolute tolerance for numbers (default: 0 = bit for bit; correction 1e-9)",
-    )
-    parser.add_argument(
-        "--phantom", default="", help="use this phantom instead of the recording's attachment"
-    )
-    parser.add_argument(
-        "--segmenter", default="", help="perception: threshold | CKPT.pt (default: recorded)"
-    )
-    parser.add_argument(
-        "--perception-config",
-        default="",
-        metavar="FILE.json",
-        help="perception: PerceptionConfig fields to override (segmenter, roi_half_px, ...)",
-    )
-    parser.add_argument(
-        "--fuzzy-config",
-        default="",
-        metavar="FILE.json",
-        help="correction: FuzzyConfig fields (sets, rules, defuzzification) to test",
-    )
-
-
-def _config(args: argparse.Namespace) -> ReplayConfig:
-    return ReplayConfig(
-        recording=args.recording,
-        mode=args.mode,
-        episodes=tuple(args.episode),
-        out=args.out,
-        overwrite=args.overwrite,
-        tolerance=args.tolerance,
-        phantom=args.phantom,
-        segmenter=args.segmenter,
-        perception_config=args.perception_config,
-        fuzzy_config=args.fuzzy_config,
-    )
+        return C.DEFAULT_TOLERANCE if self.mode == "correction" else 0.0
 
 
 def _read_json_object(flag: str, path: str) -> dict[str, Any]:
@@ -190,10 +140,6 @@ def run(
 ) -> tuple[int, dict[str, Any]]:
     """Replay as ``config`` says; returns (exit status, numbers of the summary). ``echo``:
     print a line per episode (and perception's table)."""
-    from cathlog.progress import progress
-    from cathlog.replay import load
-    from cathlog.replay.output import REPLAY_FILE, ReplayWriter
-
     source = load.open_source(config.recording)
     episodes = load.select_episodes(source, config.episodes)
     out = config.out_dir
@@ -238,8 +184,6 @@ def run(
 
 
 def _actions(config, source, episodes, writer, done, out: Path):
-    from cathlog.replay.actions import replay_actions
-
     results = replay_actions(
         source,
         episodes,
@@ -281,9 +225,6 @@ def _actions(config, source, episodes, writer, done, out: Path):
 
 
 def _perception(config, source, episodes, writer, done, out: Path):
-    from cathlog.replay import load
-    from cathlog.replay import perception as P
-
     overrides = None
     if config.perception_config:
         overrides = _read_json_object("--perception-config", config.perception_config)
@@ -325,8 +266,6 @@ def _perception(config, source, episodes, writer, done, out: Path):
 
 
 def _correction(config, source, episodes, writer, done, out: Path):
-    from cathlog.replay import correction as C
-
     base = C.recorded_fuzzy_config(source)
     fuzzy = C.fuzzy_config_file(config.fuzzy_config, base) if config.fuzzy_config else base
     results = C.replay_correction(
@@ -350,29 +289,3 @@ def _correction(config, source, episodes, writer, done, out: Path):
 
 
 _MODES = {"actions": _actions, "perception": _perception, "correction": _correction}
-
-
-def main(args: argparse.Namespace) -> int:
-    config = _config(args)
-    status, n = run(config)
-    rate = n["steps"] / n["replay_wall_s"] if n["replay_wall_s"] > 0 else math.inf
-    speed = f"{n['steps']} recorded steps at {rate:.0f} steps/s"
-    if config.mode == "actions":
-        head = (
-            f"{n['identical']} of {n['episodes']} episodes identical"
-            + (f", {n['within_tolerance']} within tolerance" if n["within_tolerance"] else "")
-            + (f", {n['differ']} differ" if n["differ"] else "")
-        )
-    elif config.mode == "perception":
-        head = (
-            f"{n['frames']} frames of {n['episodes']} episodes: {n['identical']} poses "
-            f"identical to the recorded ones, {n['failures']} failures"
-        )
-    else:
-        tol = config.effective_tolerance
-        head = (
-            f"{n['iterations']} fuzzy iterations of {n['episodes']} episodes: {n['differing']} "
-            f"commands differ beyond {tol:g} ({n['episodes_differing']} episodes)"
-        )
-    print(f"replay {config.mode}: {head}; {speed} -> {n['path']}")
-    return status

@@ -9,11 +9,11 @@ import numpy as np
 from cathlog.control.correction import REASON_CONVERGED, REASON_PERCEPTION, CorrectionLoop
 from cathlog.control.pose_source import VisionPoseSource
 from cathlog.record import reader
-from cathlog.replay.source import RecordedFrames
+from cathlog.replay.recorded_frames import RecordedFrames
+from cathlog.sim.camera_source import SimCamera
 from cathlog.sim.env import BifurcationNavEnv
-from cathlog.sim.source import SimCamera
 from cathlog.vision import PoseTracker, TrackerConfig, estimate_pose
-from cathlog.vision.source import FrameSource
+from cathlog.vision.frame_source import FrameSource
 from cathlog.vision.synthetic import draw_catheter_frame
 
 

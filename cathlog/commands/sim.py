@@ -11,17 +11,20 @@ import json
 from dataclasses import asdict, dataclass
 
 from cathlog import constants as K
-from cathlog.control.rollout import POLICIES, make_policy, run_episodes, summarize
+from cathlog.commands._flags import ConfigFlags
+from cathlog.control.rollout import POLICIES, run_episodes, summarize
 from cathlog.errors import ConfigError
+from cathlog.sim.env import BifurcationNavEnv
+from cathlog.train.policy import make_policy
 
 
 @dataclass(frozen=True)
 class SimConfig:
-    phantom: str = K.DEFAULT_PHANTOM  # built-in name or path to a cathlog.phantom/1 file
-    episodes: int = 10  # how many episodes
-    policy: str = "heuristic"  # heuristic | random | PATH.zip (an SB3 / cathlog checkpoint)
-    seed: int = 0  # episode i is reset with seed + i
-    json: bool = False  # print JSON lines instead of text
+    phantom: str = K.DEFAULT_PHANTOM  # built-in name, JSON path or family:NAME[?pool=N]
+    episodes: int = 10  # how many episodes (numbered from 0)
+    policy: str = "heuristic"  # heuristic | random | PATH.zip (a trained checkpoint)
+    seed: int = 0  # base seed; episode i (from 0) is reset with seed + i
+    json: bool = False  # print one JSON object per episode instead of text
 
     def __post_init__(self) -> None:
         if self.episodes < 1:
@@ -33,34 +36,15 @@ class SimConfig:
             )
 
 
+FLAGS = ConfigFlags(SimConfig)
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    d = SimConfig()
-    parser.add_argument(
-        "--phantom",
-        default=d.phantom,
-        help="built-in name, JSON path or family:NAME[?pool=N] (default: %(default)s)",
-    )
-    parser.add_argument(
-        "--episodes", type=int, default=d.episodes, help="number of episodes (default: %(default)s)"
-    )
-    parser.add_argument(
-        "--policy",
-        default=d.policy,
-        help=f"{' | '.join(POLICIES)} | PATH.zip (a trained checkpoint; default: %(default)s)",
-    )
-    parser.add_argument(
-        "--seed",
-        type=int,
-        default=d.seed,
-        help="base seed; episode i uses seed+i (default: %(default)s)",
-    )
-    parser.add_argument("--json", action="store_true", help="print one JSON object per episode")
+    FLAGS.add_to(parser)
 
 
 def main(args: argparse.Namespace) -> int:
-    from cathlog.sim.env import BifurcationNavEnv
-
-    config = SimConfig(args.phantom, args.episodes, args.policy, args.seed, args.json)
+    config = FLAGS.build(args)
     env = BifurcationNavEnv(phantom=config.phantom)
     policy = make_policy(config.policy, env, config.seed)
     results = []

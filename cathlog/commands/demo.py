@@ -24,31 +24,39 @@ import cv2
 import numpy as np
 
 from cathlog import constants as K
+from cathlog.commands._flags import ConfigFlags
+from cathlog.control.demonstrator import make_demonstrator
+from cathlog.control.rollout import run_episode
 from cathlog.errors import ConfigError
+from cathlog.progress import progress
+from cathlog.record import reader
+from cathlog.record.session import phantom_file
+from cathlog.record.wrapper import RecordEpisodes
+from cathlog.record.writer import Recorder
+from cathlog.sim.env import BifurcationNavEnv
 
 
 @dataclass(frozen=True)
 class DemoConfig:
     out: Path = Path("recordings/demo")  # where the recording, frames and summary go
-    episodes: int = 10  # demonstrator episodes to record
-    phantom: str = K.DEFAULT_PHANTOM
-    seed: int = 0
+    episodes: int = 10  # demonstrator episodes to record (numbered from 0)
+    phantom: str = K.DEFAULT_PHANTOM  # built-in name, JSON path or family:NAME[?pool=N]
+    seed: int = 0  # base seed; episode i is reset with seed + i
 
     def __post_init__(self) -> None:
         if self.episodes < 1:
             raise ConfigError(f"--episodes must be >= 1, got {self.episodes}")
 
 
+FLAGS = ConfigFlags(DemoConfig)
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    d = DemoConfig()
-    parser.add_argument("--out", type=Path, default=d.out, help="output folder (%(default)s)")
-    parser.add_argument("--episodes", type=int, default=d.episodes, help="episodes (%(default)s)")
-    parser.add_argument("--phantom", default=d.phantom, help="phantom (%(default)s)")
-    parser.add_argument("--seed", type=int, default=d.seed, help="base seed (%(default)s)")
+    FLAGS.add_to(parser)
 
 
 def main(args: argparse.Namespace) -> int:
-    config = DemoConfig(args.out, args.episodes, args.phantom, args.seed)
+    config = FLAGS.build(args)
     try:
         (config.out / "frames").mkdir(parents=True, exist_ok=True)
     except OSError as err:
@@ -61,14 +69,6 @@ def main(args: argparse.Namespace) -> int:
 
 def record(config: DemoConfig) -> Path:
     """Step 1: the demonstrator's episodes to ``OUT/run.mcap``."""
-    from cathlog.control.demonstrator import make_demonstrator
-    from cathlog.control.rollout import run_episode
-    from cathlog.progress import progress
-    from cathlog.record.cli import phantom_file
-    from cathlog.record.wrapper import RecordEpisodes
-    from cathlog.record.writer import Recorder
-    from cathlog.sim.env import BifurcationNavEnv
-
     env = BifurcationNavEnv(phantom=config.phantom)
     expert_env, policy = make_demonstrator(env)
     path = config.out / "run.mcap"
@@ -96,8 +96,6 @@ def record(config: DemoConfig) -> Path:
 
 def report(config: DemoConfig, path: Path) -> None:
     """Steps 2 and 3, from the recording alone."""
-    from cathlog.record import reader
-
     episodes = reader.read_episodes(path)
     corrections = reader.read_corrections(path)
     for row in episodes.itertuples():
@@ -131,8 +129,6 @@ def report(config: DemoConfig, path: Path) -> None:
 
 def frames_of_episode(path: Path, episode: int) -> list[np.ndarray]:
     """The recorded frames of one episode in colour, the perceived tip and the step marked."""
-    from cathlog.record import reader
-
     steps = reader.read_perception(path)
     steps = steps[steps["episode"] == episode].set_index("step")
     shots = []

@@ -1,0 +1,58 @@
+"""``cathlog report``: Table I, significance, figures and a rerun overview from recordings.
+
+::
+
+    cathlog report recordings/study --out recordings/report
+    cathlog report run-a/ run-b/run.mcap --proposed sac-eil --aggregate iqm
+
+Every input is a run folder, a study folder (searched recursively) or a ``.mcap`` file; runs
+group by the algorithm and phantom their ``run`` record names. See
+:mod:`cathlog.analysis.report` for what is written and :mod:`cathlog.analysis.metrics` /
+:mod:`cathlog.analysis.stats` for the definitions.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from cathlog.analysis.report import ReportConfig, write_report
+from cathlog.commands._flags import ConfigFlags, Flag
+
+FLAGS = ConfigFlags(
+    ReportConfig,
+    [
+        Flag("inputs", "inputs", metavar="RUN_DIRS_OR_MCAPS"),
+        "out",
+        Flag(
+            "study.proposed",
+            help="the algorithm compared with each other (auto: sac-eil-gail when present)",
+        ),
+        Flag("study.aggregate", choices=("mean", "iqm")),
+        Flag("study.resamples", "--bootstrap"),
+        Flag("study.metrics.flank", help="neighbours each side for flanked success"),
+        "study.metrics.flank_edges",
+        Flag("study.metrics.window", "--convergence-window"),
+        Flag("study.metrics.threshold", "--convergence-threshold"),
+        Flag("study.metrics.rule", "--convergence-rule"),
+        "study.metrics.time_episodes",
+        "study.metrics.error_source",
+        "study.metrics.error_episodes",
+        Flag("rrd", help="do not write study.rrd"),
+    ],
+)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    FLAGS.add_to(parser)
+
+
+def main(args: argparse.Namespace) -> int:
+    report = write_report(FLAGS.build(args))
+    study = report.study
+    print(
+        f"report of {len(study.runs)} runs ({len(study.blocks)} blocks, "
+        f"{len(study.tests)} tests) -> {report.folder / 'report.html'}"
+    )
+    for note in study.notes:
+        print(f"note: {note}")
+    return 0

@@ -1,0 +1,92 @@
+"""``cathlog train``: one training run of a registered algorithm, recorded and checkpointed.
+
+::
+
+    cathlog train --algo sac-eil-gail --episodes 300 --seed 0 --phantom renal \\
+        --expert-data recordings/expert-ds --out recordings/train/renal/sac-eil-gail/seed0
+
+shows progress (episode, success so far, interventions, reward) and ends with one line: the
+training success (plain and flanked), the last 50 episodes, the episode of convergence, the
+interventions, the wall time and the folder. ``--set NAME=VALUE`` sets any other field of
+:class:`~cathlog.train.config.TrainConfig` (``--set gail_reward_scale=2``).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from cathlog.commands._flags import ConfigFlags, Flag
+from cathlog.train.algorithms import ALGORITHMS
+from cathlog.train.config import CROSSING_CHOICES, FRAME_CHOICES, TrainConfig, apply_overrides
+from cathlog.train.run import train
+
+FLAGS = ConfigFlags(
+    TrainConfig,
+    [
+        Flag("algo", help=f"{' | '.join(ALGORITHMS)}"),
+        "episodes",
+        Flag("seed", help="the run's seed"),
+        Flag(
+            "env.phantom",
+            help="built-in name, JSON path or family:NAME[?pool=N] (a new anatomy per episode)",
+        ),
+        Flag(
+            "env.obs_mode",
+            choices=("image", "privileged"),
+            help="observations from the camera image or ground truth (ablation)",
+        ),
+        Flag(
+            "expert_data",
+            help="LeRobot dataset of expert demonstrations (the GAIL and -pre variants need it)",
+        ),
+        "out",
+        "overwrite",
+        "checkpoint_every",
+        Flag(
+            "frames",
+            choices=FRAME_CHOICES,
+            help="how camera frames are recorded: training = JPEG q40, key frames q75, ~30 kB "
+            "a step; raw is 729 kB a frame",
+        ),
+        "frame_every",
+        Flag(
+            "bifurcation_error",
+            choices=CROSSING_CHOICES,
+            help="measure the deviation from the expert pose at each junction crossing at the "
+            "expert's designated point or the last state before it; off: not measured",
+        ),
+        Flag("progress", "--quiet", help="no progress display"),
+    ],
+)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    FLAGS.add_to(parser)
+    # not a field: any other field of TrainConfig, by name
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="set another TrainConfig field (repeatable), e.g. --set gail_reward_scale=2",
+    )
+
+
+def config_from_args(args: argparse.Namespace) -> TrainConfig:
+    return apply_overrides(FLAGS.build(args), args.set)
+
+
+def main(args: argparse.Namespace) -> int:
+    r = train(config_from_args(args))
+    converged = (
+        f"converged at episode {r.converged_episode}"
+        if r.converged_episode is not None
+        else "not converged"
+    )
+    print(
+        f"trained {r.algorithm} seed {r.seed} on {r.phantom}: {r.episodes} episodes, success "
+        f"{r.success_rate:.1%} (flanked {r.flanked_success_rate:.1%}), last 50 "
+        f"{r.last50_success_rate:.1%}, {converged}, {r.interventions} interventions, "
+        f"{r.wall_s:.0f} s -> {r.out}"
+    )
+    return 0

@@ -1,0 +1,51 @@
+"""A trained checkpoint as a policy: what ``cathlog sim`` and ``cathlog record`` run for
+``--policy PATH.zip``.
+
+:func:`make_policy` is :func:`cathlog.control.rollout.make_policy` (the scripted policies by
+name) that also loads a ``.zip``; it lives here, with the checkpoint format
+(:mod:`cathlog.train.checkpoint`), so that control and record do not depend on training.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from cathlog.control import rollout
+from cathlog.control.policies import Policy
+from cathlog.errors import ConfigError
+from cathlog.train.checkpoint import load_checkpoint
+
+
+class CheckpointPolicy:
+    """A trained stable-baselines3 policy (a ``.zip`` from ``cathlog train`` or ``model.save``),
+    acting deterministically. SAC and TD3 both load; the file is read with
+    :func:`cathlog.train.checkpoint.load_checkpoint`, which unpickles nothing from it.
+    ``algorithm`` is the registered name a ``cathlog train`` checkpoint carries (``sac-eil``,
+    ...), else the learner (``sac``, ``td3``)."""
+
+    def __init__(self, path: str):
+        if not Path(path).is_file():
+            raise ConfigError(
+                f"--policy {path!r}: no such checkpoint; give heuristic, random or the path "
+                "of a .zip saved by stable-baselines3"
+            )
+        checkpoint = load_checkpoint(path, flag="--policy")
+        self.model = checkpoint.model
+        self.algorithm = checkpoint.info.algorithm
+        self.learner = checkpoint.info.learner
+
+    def reset(self) -> None:
+        pass
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        action, _ = self.model.predict(obs, deterministic=True)
+        return np.asarray(action, np.float32)
+
+
+def make_policy(name: str, env, seed: int | None = None) -> Policy:
+    """A policy by name (``heuristic``, ``random``) or the path of an SB3 ``.zip``."""
+    if name.endswith(".zip"):
+        return CheckpointPolicy(name)
+    return rollout.make_policy(name, env, seed)
