@@ -41,7 +41,11 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 def _record(out: Path, episodes: int) -> Path:
     from cathlog.record.session import RecordConfig, run
 
-    return Path(run(RecordConfig(policy="expert", episodes=episodes, out=str(out)), False)["path"])
+    return Path(
+        run(RecordConfig(policy="expert", episodes=episodes, out=str(out), frames="raw"), False)[
+            "path"
+        ]
+    )
 
 
 def _size(path: Path) -> int:

@@ -53,7 +53,11 @@ def timed_record(out: Path, policy: str, episodes: int) -> tuple[Path, int, floa
     from cathlog.record import reader
 
     t0 = time.perf_counter()
-    path = Path(record(RecordConfig(policy=policy, episodes=episodes, out=str(out)), False)["path"])
+    path = Path(
+        record(RecordConfig(policy=policy, episodes=episodes, out=str(out), frames="raw"), False)[
+            "path"
+        ]
+    )
     seconds = time.perf_counter() - t0
     return path, len(reader.read_steps(path)), seconds
 

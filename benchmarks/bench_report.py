@@ -88,7 +88,10 @@ def bench_view(episodes: int) -> None:
     from cathlog.record.session import RecordConfig, run
 
     with tempfile.TemporaryDirectory(dir=".") as tmp:
-        run(RecordConfig(policy="heuristic", episodes=episodes, out=tmp), progress=False)
+        run(
+            RecordConfig(policy="heuristic", episodes=episodes, out=tmp, frames="raw"),
+            progress=False,
+        )
         path = Path(tmp) / "run.mcap"
         frames, read = _timed(lambda: sum(1 for _ in reader.iter_frames(path)))
         jpeg, t_jpeg = _timed(export_episodes, path, Path(tmp) / "jpeg.rrd")

@@ -68,7 +68,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="append",
         default=[],
         metavar="NAME=VALUE",
-        help="set another TrainConfig field (repeatable), e.g. --set gail_reward_scale=2",
+        help="set another TrainConfig field (repeatable), e.g. --set gail_reward_scale=2 "
+        "(default: none)",
     )
 
 

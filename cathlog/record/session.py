@@ -6,9 +6,10 @@ that training, evaluation, the study and the demo use (:func:`run_phantom_file`,
 ``--episodes-per-file``) and ``OUT/record-config.json``, shows progress, and returns the
 numbers of the one-line summary: episodes, successes, bytes, path. Episodes count from 0;
 episode ``i`` is reset with seed ``seed + i``, as in ``cathlog sim``.
-``--frames raw|jpeg|png|video|none`` (and ``--frame-every``, the qualities) choose how
-frames are stored (:mod:`cathlog.record.frames`); ``--fast`` lets an episode's end wait only
-for the previous episode to be in the file.
+``--frames training|raw|jpeg|png|video|none`` (and ``--frame-every``, the qualities) choose
+how frames are stored (:mod:`cathlog.record.frames`); ``training``, the default, is what
+``cathlog train`` records. ``--fast`` lets an episode's end wait only for the previous episode
+to be in the file.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from __future__ import annotations
 import json
 import sys
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Literal
 
@@ -43,6 +44,8 @@ from cathlog.sim.families import is_family, phantom_label
 PolicyLoader = Callable[[str, object, int], Policy]
 
 EXPERTS = ("oracle", "human")
+# --frames: "training" is FrameConfig.TRAINING (as `cathlog train` records), then the formats
+FRAME_CHOICES = ("training", *s.FRAME_FORMATS)
 RUN_FILE = "run.mcap"
 CONFIG_FILE = "record-config.json"
 
@@ -64,11 +67,14 @@ class RecordConfig:
     episodes_per_file: int = 0  # 0 = one file; N = a new run-NNNNN.mcap every N episodes
     # MCAP chunk compression: auto (none with raw frames, else zstd) | none | zstd | lz4
     compression: Literal["auto", "none", "zstd", "lz4"] = "auto"
-    # how frames are stored: raw (RawImage), jpeg / png (CompressedImage), video (H.264
-    # CompressedVideo), none
-    frames: str = field(default="raw", metadata={"choices": s.FRAME_FORMATS})
-    jpeg_quality: int = FrameConfig.quality  # JPEG quality of the frames, 1-100
-    # JPEG quality of the frames at corrections and episode ends, and of expert images
+    # how frames are stored: training (what `cathlog train` records: JPEG q40, the frames at
+    # corrections and episode ends q75, ~30 kB a step), raw (RawImage, lossless, 691 kB a
+    # frame; what a bit-exact `cathlog replay --mode perception` needs), jpeg / png
+    # (CompressedImage), video (H.264 CompressedVideo), none
+    frames: str = field(default="training", metadata={"choices": FRAME_CHOICES})
+    jpeg_quality: int = FrameConfig.quality  # with --frames jpeg: JPEG quality, 1-100
+    # with --frames jpeg: JPEG quality of the frames at corrections and episode ends and of the
+    # expert images
     key_quality: int = FrameConfig.key_quality
     png_level: int = FrameConfig.png_level  # PNG compression level, 0-9
     video_crf: int = FrameConfig.video_crf  # H.264 constant rate factor, 0-51
@@ -106,10 +112,20 @@ class RecordConfig:
             raise ConfigError(
                 f"--compression must be auto, none, zstd or lz4, got {self.compression!r}"
             )
+        if self.frames == "training" and (
+            self.jpeg_quality != FrameConfig.quality or self.key_quality != FrameConfig.key_quality
+        ):
+            raise ConfigError(
+                "--jpeg-quality and --key-quality set the qualities of --frames jpeg; --frames "
+                f"training is JPEG q{FrameConfig.TRAINING.quality} with key frames "
+                f"q{FrameConfig.TRAINING.key_quality}: pass --frames jpeg to choose them"
+            )
         _ = self.frame_config  # refuses a bad --frames, --jpeg-quality, ... naming the flag
 
     @property
     def frame_config(self) -> FrameConfig:
+        if self.frames == "training":
+            return replace(FrameConfig.TRAINING, every=self.frame_every, key_frames=self.key_frames)
         return FrameConfig(
             format=self.frames,
             every=self.frame_every,

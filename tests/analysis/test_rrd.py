@@ -27,7 +27,10 @@ def recording(tmp_path_factory) -> Path:
     from cathlog.record.session import RecordConfig, run
 
     out = tmp_path_factory.mktemp("rec")
-    run(RecordConfig(policy="expert", episodes=2, out=str(out), seed=1), progress=False)
+    run(
+        RecordConfig(policy="expert", episodes=2, out=str(out), seed=1, frames="raw"),
+        progress=False,
+    )
     return out / "run.mcap"
 
 

@@ -216,7 +216,10 @@ def test_real_expert_recording_to_video_dataset(tmp_path):
     """`cathlog record --policy expert` -> `--images video`: the study's expert dataset."""
     from cathlog.record.session import RecordConfig, run
 
-    rec = run(RecordConfig(policy="expert", episodes=2, out=str(tmp_path / "rec")), progress=False)
+    rec = run(
+        RecordConfig(policy="expert", episodes=2, out=str(tmp_path / "rec"), frames="raw"),
+        progress=False,
+    )
     out = tmp_path / "ds"
     convert(ConvertConfig(sources=(str(tmp_path / "rec"),), out=str(out), progress=False))
     steps = reader.read_steps(rec["path"])

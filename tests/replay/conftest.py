@@ -16,7 +16,7 @@ from cathlog.record.writer import Recorder
 
 def record(out: Path, **kwargs) -> Path:
     """``cathlog record`` into ``out``; returns the recording's path."""
-    config = RecordConfig(out=str(out), **kwargs)
+    config = RecordConfig(out=str(out), **{"frames": "raw", **kwargs})  # bit-exact replays
     return Path(run(config, progress=False)["path"])
 
 
