@@ -15,7 +15,7 @@ from cathlog.record.frames import FrameConfig
 from cathlog.record.session import RecordConfig, run
 
 # The decoded messages (topic, log time, bytes) of three tiny runs, as 9ce9983 recorded them.
-# A change here is a change of what is recorded: explain it and version it (schema.py), then
+# A change here is a change of what is recorded: explain it and version it (record/schema), then
 # update the digest.
 GOLDEN = {
     "heuristic-raw": (dict(policy="heuristic", episodes=2, frames="raw", frame_every=2), 91),
