@@ -402,6 +402,43 @@ class CorrectionResult:
         }
 
 
+@dataclass(eq=False)
+class _Run:
+    """One correction in flight: what is fixed for it, and the state its steps carry."""
+
+    cfg: CorrectionConfig
+    base: Any  # the BifurcationNavEnv
+    frames: FrameSource
+    estimator: BendSideEstimator
+    d_target: float  # px
+    p_target: np.ndarray  # (col, row), px
+    d_max: float  # px
+    px_per_cm: float
+    side: int
+    start_time: float  # s
+    encoder_start: float  # deg
+    sign: int  # the sign applied to the fuzzy rotation
+    flips: int = 0
+    last_direction: float = 0.0  # sign of the last non-zero base rotation, for the dead band
+    totals: np.ndarray = field(default_factory=lambda: np.zeros(3))  # trans, rot, |rot|
+    last_valid: PoseReading | None = None
+    # failed perceptions: in a row (the loop acts on the last valid pose meanwhile, as the
+    # paper reuses the last valid frame) and in all
+    streak: int = 0
+    fails: int = 0
+    iteration: int = 0
+
+    def errors(self, r: PoseReading) -> tuple[float, float]:
+        """(e_rot deg, e_trans px) of a pose against the target."""
+        e_rot = rotation_error_deg(
+            self.d_target, r.bend_offset_px, self.d_max, self.cfg.rot_mapping
+        )
+        return e_rot, translation_error_px(self.p_target, r, self.cfg.trans_error)
+
+    def side_now(self) -> int:
+        return self.estimator.side(self.cfg.side_deadzone_deg) if self.side else 0
+
+
 class CorrectionLoop:
     """Algorithm 1's while loop around any pose source (vision by default).
 
@@ -478,7 +515,62 @@ class CorrectionLoop:
         robot's encoder with ``env.unwrapped.encoder_deg()``. ``d_target_px``: target D, px;
         ``p_target_px``: target tip (col, row), px; ``side``: +1 / -1 when the bend must lean
         towards / away from the camera, 0 when either will do.
+
+        Each iteration: stop (pose lost, converged, out of iterations), or take the errors
+        from the last valid pose, choose the rotation's sign from the bend side
+        (:meth:`_steer_to_side`), ask the fuzzy controller, size the command (the side probe,
+        the backlash compensation: :meth:`_command`), move, and perceive the result (which
+        may flip the sign: :meth:`_observe`).
         """
+        run = self._start(env, d_target_px, p_target_px, side)
+        reason = REASON_MAX_ITERATIONS
+        while True:
+            stop = self._stop(run)
+            if stop is not None:
+                reason = stop
+                break
+            e_rot, e_trans_px = run.errors(run.last_valid)
+            e_trans_cm = e_trans_px / run.px_per_cm
+            e_rot, probing = self._steer_to_side(run, e_rot)
+            fuzzy = self.controller(e_trans_cm, e_rot)
+            translation, rotation = self._command(run, fuzzy, probing)
+            base = run.base
+            move_time = base.move(translation, rotation, overhead_s=run.cfg.iteration_overhead_s)
+            run.estimator.moved(base.encoder_deg())
+            run.totals += (translation, rotation, abs(rotation))
+            after = self._perceive(run.frames)
+            sign = run.sign
+            flipped = self._observe(run, after, fuzzy)
+            truth = run.frames.frame()  # ground truth where the source has it (NaN otherwise)
+            yield CorrectionStep(
+                iteration=run.iteration,
+                e_trans_px=e_trans_px,
+                e_trans_cm=e_trans_cm,
+                e_rot_deg=e_rot,
+                d_current_px=run.last_valid.bend_offset_px,
+                tip_px=run.last_valid.tip_px,
+                fuzzy=fuzzy,
+                translation_mm=translation,
+                rotation_deg=rotation,
+                rotation_sign=sign,
+                flipped=flipped,
+                pose_after=after,
+                true_tip_px=np.asarray(getattr(truth, "tip_px", (math.nan,) * 2), float),
+                true_bend_offset_px=float(getattr(truth, "bend_offset_px", math.nan)),
+                move_time_s=move_time,
+                sim_time_s=base.sim_time_s,
+                encoder_deg=base.encoder_deg(),
+                side_estimate=run.side_now(),
+            )
+            run.iteration += 1
+            if after.ok:
+                run.last_valid = after
+        return self._summary(run, reason)
+
+    # --- the named steps of iterate --------------------------------------------------------
+
+    def _start(self, env, d_target_px: float, p_target_px: np.ndarray, side: int) -> _Run:
+        """The correction's fixed quantities and its state before the first move."""
         cfg = self.config
         if side not in (-1, 0, 1):
             raise ConfigError(f"correction side must be -1, 0 or +1, got {side!r}")
@@ -487,12 +579,6 @@ class CorrectionLoop:
             # the entry read per frame: an env on an anatomy family moves it at every reset
             self.pose_source = VisionPoseSource(lambda: base.camera.to_px(base.phantom.entry_point))
         mm_per_px = base.camera.spec.mm_per_px
-        px_per_cm = cfg.px_per_cm or 10.0 / mm_per_px
-        d_max = cfg.d_max_px or base.config.catheter.max_offset_mm / mm_per_px
-        p_target = np.asarray(p_target_px, float)
-        d_target = float(d_target_px)
-        start_time = base.sim_time_s
-        frames = self._frame_source(base)
         catheter = base.config.catheter
         estimator = BendSideEstimator(
             catheter.backlash_deg if cfg.encoder_backlash_deg is None else cfg.encoder_backlash_deg,
@@ -500,128 +586,124 @@ class CorrectionLoop:
             min_span_deg=cfg.side_min_span_deg,
             window=cfg.side_window,
         )
-        encoder_start = base.encoder_deg()
-        estimator.start(encoder_start)
-
-        def errors(r: PoseReading) -> tuple[float, float]:
-            e_rot = rotation_error_deg(d_target, r.bend_offset_px, d_max, cfg.rot_mapping)
-            return e_rot, translation_error_px(p_target, r, cfg.trans_error)
-
-        def side_now() -> int:
-            return estimator.side(cfg.side_deadzone_deg) if side else 0
-
-        sign = cfg.initial_rotation_sign
-        flips = 0
-        last_direction = 0.0  # sign of the last non-zero base rotation, for the dead band
-        totals = np.zeros(3)  # translation, rotation, |rotation|
-        reading = self._perceive(frames)
-        last_valid = reading if reading.ok else None
+        run = _Run(
+            cfg=cfg,
+            base=base,
+            frames=self._frame_source(base),
+            estimator=estimator,
+            d_target=float(d_target_px),
+            p_target=np.asarray(p_target_px, float),
+            d_max=cfg.d_max_px or catheter.max_offset_mm / mm_per_px,
+            px_per_cm=cfg.px_per_cm or 10.0 / mm_per_px,
+            side=side,
+            start_time=base.sim_time_s,
+            encoder_start=base.encoder_deg(),
+            sign=cfg.initial_rotation_sign,
+        )
+        estimator.start(run.encoder_start)
+        reading = self._perceive(run.frames)
+        run.last_valid = reading if reading.ok else None
         if reading.ok:
             estimator.observe(reading.bend_offset_px)
-        # failed perceptions: in a row (the loop acts on the last valid pose meanwhile, as the
-        # paper reuses the last valid frame) and in all
-        streak = fails = 0 if reading.ok else 1
-        iteration = 0
-        reason = REASON_MAX_ITERATIONS
-        while True:
-            if last_valid is None or streak >= cfg.max_perception_failures:
-                reason = REASON_PERCEPTION
-                break
-            e_rot, e_trans_px = errors(last_valid)
-            on_side = side == 0 or side_now() == side
-            if (
-                on_side
-                and abs(e_rot) <= cfg.eps_rot_deg
-                and abs(e_trans_px) / px_per_cm <= cfg.eps_trans_cm
-            ):
-                reason = REASON_CONVERGED
-                break
-            if iteration >= cfg.max_iterations:
-                break
-            e_trans_cm = e_trans_px / px_per_cm
-            fit = estimator.fit() if side else None
-            probing = side != 0 and fit is None
-            if side and fit is not None and not on_side:
-                # the wrong side (or the image plane): turn through the in-plane pose by the
-                # angular error, which has the rotation's sign in it
-                theta_t = side * math.degrees(math.acos(max(-1.0, min(1.0, d_target / fit[1]))))
-                e_rot = _wrap_deg(theta_t - fit[0])
-                sign = 1
-            elif side and fit is not None:
-                sign = -side  # on the right side, dD/dθ = -A sin θ has the sign -side
-            fuzzy = self.controller(e_trans_cm, e_rot)
-            translation = float(fuzzy.translation_mm)
-            rotation = sign * float(fuzzy.rotation_deg)
-            if probing and abs(rotation) < cfg.side_probe_deg:
-                # the side is not known yet: a turn big enough to tell it from the encoder
-                rotation = math.copysign(cfg.side_probe_deg, rotation or sign)
-            if rotation != 0.0:
-                if last_direction and math.copysign(1.0, rotation) != last_direction:
-                    rotation += math.copysign(cfg.backlash_comp_deg, rotation)
-                last_direction = math.copysign(1.0, rotation)
-            move_time = base.move(translation, rotation, overhead_s=cfg.iteration_overhead_s)
-            estimator.moved(base.encoder_deg())
-            totals += (translation, rotation, abs(rotation))
-            after = self._perceive(frames)
-            flipped = False
-            if after.ok:
-                estimator.observe(after.bend_offset_px)
-                # The probe: D moved against the commanded direction -> the sign was wrong.
-                # (With a side, the encoder fit sets the sign instead.)
-                moved = after.bend_offset_px - last_valid.bend_offset_px
-                wanted = math.copysign(1.0, float(fuzzy.rotation_deg))
-                if not side and fuzzy.rotation_deg != 0.0 and moved * wanted < -cfg.probe_tol_px:
-                    sign, flipped = -sign, True
-                    flips += 1
-                streak = 0
-            else:
-                streak += 1
-                fails += 1
-            truth = frames.frame()  # ground truth where the source has it (NaN otherwise)
-            yield CorrectionStep(
-                iteration=iteration,
-                e_trans_px=e_trans_px,
-                e_trans_cm=e_trans_cm,
-                e_rot_deg=e_rot,
-                d_current_px=last_valid.bend_offset_px,
-                tip_px=last_valid.tip_px,
-                fuzzy=fuzzy,
-                translation_mm=translation,
-                rotation_deg=rotation,
-                rotation_sign=-sign if flipped else sign,
-                flipped=flipped,
-                pose_after=after,
-                true_tip_px=np.asarray(getattr(truth, "tip_px", (math.nan,) * 2), float),
-                true_bend_offset_px=float(getattr(truth, "bend_offset_px", math.nan)),
-                move_time_s=move_time,
-                sim_time_s=base.sim_time_s,
-                encoder_deg=base.encoder_deg(),
-                side_estimate=side_now(),
-            )
-            iteration += 1
-            if after.ok:
-                last_valid = after
+        run.streak = run.fails = 0 if reading.ok else 1
+        return run
 
-        e_rot, e_trans_px = errors(last_valid) if last_valid is not None else (math.nan,) * 2
+    def _stop(self, run: _Run) -> str | None:
+        """Why the loop ends before its next move (pose lost, converged on the wanted side,
+        out of iterations), or None to go on."""
+        cfg = run.cfg
+        if run.last_valid is None or run.streak >= cfg.max_perception_failures:
+            return REASON_PERCEPTION
+        e_rot, e_trans_px = run.errors(run.last_valid)
+        on_side = run.side == 0 or run.side_now() == run.side
+        if (
+            on_side
+            and abs(e_rot) <= cfg.eps_rot_deg
+            and abs(e_trans_px) / run.px_per_cm <= cfg.eps_trans_cm
+        ):
+            return REASON_CONVERGED
+        if run.iteration >= cfg.max_iterations:
+            return REASON_MAX_ITERATIONS
+        return None
+
+    def _steer_to_side(self, run: _Run, e_rot: float) -> tuple[float, bool]:
+        """Side estimation: (rotation error to act on, whether the side is still unknown).
+
+        With a wanted side and the encoder fit of D(θ) (:class:`BendSideEstimator`), the fit
+        sets the rotation's sign; on the wrong side the error becomes the angle to turn
+        through the in-plane pose. Without a fit yet, the next move is a probe."""
+        side = run.side
+        on_side = side == 0 or run.side_now() == side
+        fit = run.estimator.fit() if side else None
+        probing = side != 0 and fit is None
+        if side and fit is not None and not on_side:
+            # the wrong side (or the image plane): turn through the in-plane pose by the
+            # angular error, which has the rotation's sign in it
+            theta_t = side * math.degrees(math.acos(max(-1.0, min(1.0, run.d_target / fit[1]))))
+            e_rot = _wrap_deg(theta_t - fit[0])
+            run.sign = 1
+        elif side and fit is not None:
+            run.sign = -side  # on the right side, dD/dθ = -A sin θ has the sign -side
+        return e_rot, probing
+
+    def _command(self, run: _Run, fuzzy: Any, probing: bool) -> tuple[float, float]:
+        """The move (translation mm, rotation deg) for the fuzzy output: the sign applied, a
+        side probe at least ``side_probe_deg``, and the backlash compensation on reversals."""
+        cfg = run.cfg
+        translation = float(fuzzy.translation_mm)
+        rotation = run.sign * float(fuzzy.rotation_deg)
+        if probing and abs(rotation) < cfg.side_probe_deg:
+            # the side is not known yet: a turn big enough to tell it from the encoder
+            rotation = math.copysign(cfg.side_probe_deg, rotation or run.sign)
+        if rotation != 0.0:
+            # backlash: a reversal of the base rotation first takes up the play
+            if run.last_direction and math.copysign(1.0, rotation) != run.last_direction:
+                rotation += math.copysign(cfg.backlash_comp_deg, rotation)
+            run.last_direction = math.copysign(1.0, rotation)
+        return translation, rotation
+
+    def _observe(self, run: _Run, after: PoseReading, fuzzy: Any) -> bool:
+        """Take in the pose after a move; returns whether sign probing flipped the sign.
+
+        Sign probing: D moved against the commanded direction, so the sign was wrong. (With a
+        wanted side, the encoder fit sets the sign instead.) A failed perception counts
+        towards ``max_perception_failures``; the loop acts on the last valid pose meanwhile."""
+        if not after.ok:
+            run.streak += 1
+            run.fails += 1
+            return False
+        run.estimator.observe(after.bend_offset_px)
+        moved = after.bend_offset_px - run.last_valid.bend_offset_px
+        wanted = math.copysign(1.0, float(fuzzy.rotation_deg))
+        flipped = False
+        if not run.side and fuzzy.rotation_deg != 0.0 and moved * wanted < -run.cfg.probe_tol_px:
+            run.sign, flipped = -run.sign, True
+            run.flips += 1
+        run.streak = 0
+        return flipped
+
+    def _summary(self, run: _Run, reason: str) -> CorrectionSummary:
+        last_valid, base = run.last_valid, run.base
+        e_rot, e_trans_px = run.errors(last_valid) if last_valid is not None else (math.nan,) * 2
         return CorrectionSummary(
             success=reason == REASON_CONVERGED,
             reason=reason,
-            iterations=iteration,
+            iterations=run.iteration,
             e_trans_px=e_trans_px,
-            e_trans_cm=e_trans_px / px_per_cm,
+            e_trans_cm=e_trans_px / run.px_per_cm,
             e_rot_deg=e_rot,
-            d_target_px=d_target,
-            p_target_px=(float(p_target[0]), float(p_target[1])),
+            d_target_px=run.d_target,
+            p_target_px=(float(run.p_target[0]), float(run.p_target[1])),
             final_pose=(last_valid or PoseReading(ok=False)).as_dict(),
-            flips=flips,
-            translation_mm=float(totals[0]),
-            rotation_deg=float(totals[1]),
-            rotation_abs_deg=float(totals[2]),
-            duration_s=base.sim_time_s - start_time,
-            perception_failures=fails,
-            side=side,
-            side_final=side_now(),
-            encoder_start_deg=encoder_start,
+            flips=run.flips,
+            translation_mm=float(run.totals[0]),
+            rotation_deg=float(run.totals[1]),
+            rotation_abs_deg=float(run.totals[2]),
+            duration_s=base.sim_time_s - run.start_time,
+            perception_failures=run.fails,
+            side=run.side,
+            side_final=run.side_now(),
+            encoder_start_deg=run.encoder_start,
             encoder_final_deg=base.encoder_deg(),
         )
 
