@@ -136,12 +136,56 @@ def test_the_commands_are_imported_by_the_cli_only():
     assert not wrong
 
 
+def _unexplained_local_imports(path: Path) -> list[int]:
+    """Lines of imports of cathlog inside functions with no comment saying why: on the line,
+    or on the line above its group of imports."""
+    lines = path.read_text().splitlines()
+    tree = ast.parse("\n".join(lines))
+    top = {id(node) for node in tree.body}
+    found = []
+    for node in ast.walk(tree):
+        if id(node) in top or not isinstance(node, ast.Import | ast.ImportFrom):
+            continue
+        names = (
+            [node.module or ""]
+            if isinstance(node, ast.ImportFrom)
+            else [a.name for a in node.names]
+        )
+        if not any(n.startswith("cathlog") for n in names):
+            continue
+        i = node.lineno - 1
+        if "#" in lines[i]:
+            continue
+        # up through the group: other imports, their continuation lines, blank lines
+        while i > 0 and _in_import_group(lines[i - 1].strip()):
+            i -= 1
+        if not lines[i - 1].strip().startswith("#"):
+            found.append(node.lineno)
+    return found
+
+
+def _in_import_group(line: str) -> bool:
+    return line in ("", ")") or line.startswith(("import ", "from ")) or line.endswith(",")
+
+
+def test_imports_inside_functions_say_why():
+    wrong = [
+        f"{module}:{line}"
+        for module, path in MODULES.items()
+        for line in _unexplained_local_imports(path)
+    ]
+    assert not wrong, "imports at the top, or a comment saying why not: " + ", ".join(wrong)
+
+
 def test_the_graph_sees_a_circle_and_a_wrong_arrow(tmp_path):
     # the checks above can fail: a two-module circle is found, and so is a function-level import
     assert _strongly_connected({"a": {"b"}, "b": {"a"}, "c": {"a"}}) == [["a", "b"]]
     bad = tmp_path / "m.py"
     bad.write_text("def f():\n    from cathlog.train import checkpoint\n")
     assert ("cathlog.train.checkpoint", 2) in _imports(bad)
+    assert _unexplained_local_imports(bad) == [2]
+    bad.write_text("def f():\n    # why\n    import json\n    from cathlog import errors\n")
+    assert _unexplained_local_imports(bad) == []
 
 
 def _strongly_connected(edges: dict[str, set[str]]) -> list[list[str]]:

@@ -324,6 +324,7 @@ def write_report(config: ReportConfig) -> Report:
     (folder / "report.html").write_text(_html(study, figures))
     files += [folder / n for n in ("table.tex", "report.md", "report.html")]
     if config.rrd:
+        # rerun loads only when study.rrd is written (start-up cost)
         from cathlog.analysis.rrd import export_study
 
         files.append(export_study(study, folder / "study.rrd"))

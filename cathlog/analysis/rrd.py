@@ -42,9 +42,10 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from cathlog.constants import REWARD_TERMS, SOURCE_EXPERT, SOURCE_FUZZY, SOURCE_POLICY
-from cathlog.errors import RecordingError
+from cathlog.errors import PhantomError, RecordingError
 from cathlog.record import reader
 from cathlog.record import schema as s
+from cathlog.sim.phantom import parse_phantom
 
 APP_ID = "cathlog"
 SOURCE_COLORS = {
@@ -127,9 +128,6 @@ class _Tables:
 
 def _phantom_points(info: reader.RecordingInfo) -> tuple[np.ndarray, np.ndarray] | None:
     """(target px (2,), bifurcations px (K, 2)) from the attached phantom, or None."""
-    from cathlog.errors import PhantomError
-    from cathlog.sim.phantom import parse_phantom
-
     name = info.metadata.get(s.META_RECORDING, {}).get(s.KEY_PHANTOM_FILE, "")
     if not name or name not in info.attachments:
         return None
@@ -511,6 +509,7 @@ def study_blueprint(entities: list[str]) -> rrb.Blueprint:
 def export_study(study, out: str | os.PathLike[str]) -> Path:
     """The study's error distributions and learning curves per algorithm (a Study from
     :func:`cathlog.analysis.study.analyse`)."""
+    # matplotlib (through cathlog.analysis) loads only for a study's view (start-up cost)
     from cathlog.analysis import plots
     from cathlog.analysis.metrics import counted_errors, trailing_success
 

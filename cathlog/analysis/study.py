@@ -20,6 +20,7 @@ import pandas as pd
 from cathlog.analysis import stats as st
 from cathlog.analysis.metrics import METRICS, MetricsConfig, metrics_table
 from cathlog.analysis.runs import Run
+from cathlog.errors import ConfigError
 
 # display order: the paper's five (and the pretrained variant), then anything else by name
 ALGORITHM_ORDER = ("td3", "sac", "sac-gail", "sac-eil", "sac-eil-gail", "sac-eil-gail-pre")
@@ -59,8 +60,6 @@ class StudyConfig:
     bootstrap_seed: int = 0  # the bootstrap's generator: the same files give the same CIs
 
     def __post_init__(self) -> None:
-        from cathlog.errors import ConfigError
-
         if self.aggregate not in st.AGGREGATES:
             raise ConfigError(
                 f"--aggregate must be one of {', '.join(st.AGGREGATES)}, got {self.aggregate!r}"

@@ -25,7 +25,12 @@ from typing import Literal
 
 import numpy as np
 
+from cathlog.control.solvable import SolvableConfig, check_solvable
 from cathlog.errors import ConfigError
+from cathlog.progress import progress as bar_of
+from cathlog.sim.catalog import load_phantom
+from cathlog.sim.families import FAMILIES, GENERATOR_VERSION, generate
+from cathlog.sim.phantom_view import draw_phantom, inspect_phantom
 
 CONFIG_FILE = "generate-config.json"
 REPORT_FILE = "generate-report.json"
@@ -49,8 +54,6 @@ class GenerateConfig:
     sheet: bool = True  # write sheet.png, a contact sheet of the phantoms
 
     def __post_init__(self) -> None:
-        from cathlog.sim.families import FAMILIES
-
         if self.family not in FAMILIES:
             raise ConfigError(f"--family must be one of {', '.join(FAMILIES)}, got {self.family!r}")
         if not self.out:
@@ -75,9 +78,6 @@ class GenerateConfig:
 
 def _one(family: str, seed: int, check: str, episodes: int) -> dict:
     """Generate and check one seed (in a worker process): plain values back."""
-    from cathlog.control.solvable import SolvableConfig, check_solvable
-    from cathlog.sim.families import generate
-
     start = time.perf_counter()
     g = generate(family, seed)
     generate_s = time.perf_counter() - start
@@ -119,9 +119,6 @@ def _write_atomic(path: Path, text: str) -> None:
 
 def generate_phantoms(config: GenerateConfig, *, progress: bool = True) -> dict:
     """Write ``config.count`` phantoms to ``config.out``; returns the report (also written)."""
-    from cathlog.progress import progress as bar_of
-    from cathlog.sim.families import GENERATOR_VERSION
-
     out = Path(config.out)
     _refuse_existing(config, out)
     out.mkdir(parents=True, exist_ok=True)
@@ -164,8 +161,6 @@ def generate_phantoms(config: GenerateConfig, *, progress: bool = True) -> dict:
     report = _report(config, rows, GENERATOR_VERSION)
     _write_atomic(out / REPORT_FILE, json.dumps(report, indent=2, default=str) + "\n")
     if config.sheet:
-        from cathlog.sim.catalog import load_phantom
-
         phantoms = [load_phantom(out / r["file"]) for r in accepted[:SHEET_TILES]]
         import cv2
 
@@ -206,8 +201,6 @@ def _report(config: GenerateConfig, rows: list[dict], version: str) -> dict:
 def show_image(phantom) -> np.ndarray:
     """(H, W, 3) BGR: the camera panel of ``cathlog phantom show`` (vessel ids, the file's
     branch points beside the junctions found in the image, entry and target)."""
-    from cathlog.sim.phantom_view import draw_phantom, inspect_phantom
-
     view = inspect_phantom(phantom)
     spec = view.camera.spec
     return draw_phantom(view)[: spec.height_px, : spec.width_px]

@@ -17,7 +17,10 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
+from cathlog.control.demonstrator import make_demonstrator
+from cathlog.control.rollout import run_episode
 from cathlog.errors import ConfigError
+from cathlog.sim.env import BifurcationNavEnv
 from cathlog.sim.phantom import Phantom
 
 
@@ -50,10 +53,6 @@ class Verdict:
 
 def check_solvable(phantom: Phantom, config: SolvableConfig | None = None) -> Verdict:
     """Run the demonstrator on ``phantom`` (see the module docstring)."""
-    from cathlog.control.demonstrator import make_demonstrator
-    from cathlog.control.rollout import run_episode
-    from cathlog.sim.env import BifurcationNavEnv
-
     config = config or SolvableConfig()
     start = time.perf_counter()
     env = BifurcationNavEnv(phantom=phantom, obs_mode=config.obs_mode)

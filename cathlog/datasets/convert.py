@@ -63,6 +63,7 @@ from cathlog.datasets.recordings import (
     run_record,
 )
 from cathlog.errors import ConfigError, DatasetError, RecordingError
+from cathlog.progress import progress
 from cathlog.record import schema as s
 
 SELECTS = ("all", "expert", "success", "interventions")
@@ -390,8 +391,6 @@ def _write_meta(root: Path, config: ConvertConfig, sources, per_source, counts) 
 
 def convert(config: ConvertConfig) -> ConvertResult:
     """Convert ``config.sources`` into a LeRobot dataset at ``config.out`` (see the module)."""
-    from cathlog.progress import progress
-
     start = time.monotonic()
     out = Path(config.out)
     files = recording_files(config.sources)

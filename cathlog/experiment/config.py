@@ -22,6 +22,9 @@ from typing import Any
 
 from cathlog import constants as K
 from cathlog.errors import CathlogError, ConfigError
+from cathlog.sim.catalog import load_phantom
+from cathlog.train.algorithms import ALGORITHMS
+from cathlog.train.config import FRAME_CHOICES
 
 BACKENDS = ("local", "ray")
 # the phantoms every final policy is evaluated on (the training phantom is put first)
@@ -68,8 +71,6 @@ RUNTIME_FIELDS = (
 
 
 def _all_algorithms() -> tuple[str, ...]:
-    from cathlog.train.algorithms import ALGORITHMS
-
     return tuple(ALGORITHMS)
 
 
@@ -142,7 +143,6 @@ class ExperimentConfig:
                     f"--algos: {algo!r} is not a registered algorithm; choose from "
                     f"{', '.join(known)}"
                 )
-        from cathlog.train.config import FRAME_CHOICES
 
         if self.eval_frames not in FRAME_CHOICES:
             raise ConfigError(
@@ -277,7 +277,6 @@ def check_phantom(phantom: str, flag: str) -> None:
     ``family:NAME``, is passed through: the env checks it)."""
     if ":" in phantom and not Path(phantom).exists():
         return
-    from cathlog.sim.catalog import load_phantom
 
     try:
         load_phantom(phantom)

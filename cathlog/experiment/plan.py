@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from cathlog.datasets import ConvertConfig
 from cathlog.errors import ConfigError, ExperimentError
 from cathlog.experiment.config import (
     ExperimentConfig,
@@ -33,6 +34,11 @@ from cathlog.experiment.config import (
     train_defaults,
 )
 from cathlog.fileio import write_json_atomic
+from cathlog.record.schema import FRAME_FORMATS
+from cathlog.record.session import RecordConfig
+from cathlog.sim.env import EnvConfig
+from cathlog.train.algorithms import get_algorithm
+from cathlog.train.config import EvalConfig, TrainConfig, from_dict, train_config_from_dict
 
 FORMAT = "cathlog.experiment/1"
 PLAN_FILE = "plan.json"
@@ -129,9 +135,6 @@ def label(phantom: str) -> str:
 
 
 def _env_config(config: ExperimentConfig):
-    from cathlog.sim.env import EnvConfig
-    from cathlog.train.config import from_dict
-
     known = {f.name for f in dataclasses.fields(EnvConfig)} - {"phantom"}
     values = parse_assignments(config.env_set, "--env-set", known)
     try:
@@ -141,9 +144,6 @@ def _env_config(config: ExperimentConfig):
 
 
 def _train_config(config: ExperimentConfig, env, algo: str, seed: int, out: str):
-    from cathlog.train.algorithms import get_algorithm
-    from cathlog.train.config import TrainConfig, train_config_from_dict
-
     known = {f.name for f in dataclasses.fields(TrainConfig)} - {
         "algo",
         "seed",
@@ -173,12 +173,6 @@ def _train_config(config: ExperimentConfig, env, algo: str, seed: int, out: str)
 def build_plan(config: ExperimentConfig) -> Plan:
     """Every task of the study, in a fixed order (module docstring); checks the phantoms and
     every run's config before anything is written."""
-    from cathlog.datasets import ConvertConfig
-    from cathlog.record.schema import FRAME_FORMATS
-    from cathlog.record.session import RecordConfig
-    from cathlog.train.algorithms import get_algorithm
-    from cathlog.train.config import EvalConfig
-
     check_phantom(config.phantom, "--phantom")
     for phantom in config.eval_list:
         check_phantom(phantom, "--eval-phantoms")

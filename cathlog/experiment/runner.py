@@ -58,6 +58,7 @@ from cathlog.experiment.tasks import (
     read_marker,
 )
 from cathlog.fileio import write_json_atomic
+from cathlog.progress import progress
 
 # kinds in the order ready tasks are started: the ones others wait for first
 _PRIORITY = {"expert": 0, "dataset": 1, "train": 2, "eval": 3}
@@ -197,8 +198,6 @@ def run_experiment(
     ``stream`` (stderr), the final summary to ``out`` (stdout). ``task_fn`` runs each task
     in the workers (:func:`~cathlog.experiment.tasks.execute_task`; tests pass wrappers)."""
     import multiprocessing
-
-    from cathlog.progress import progress
 
     if multiprocessing.current_process().name == WORKER_NAME:
         raise ExperimentError(

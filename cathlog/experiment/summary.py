@@ -38,6 +38,7 @@ def _inputs_digest(root: Path, runs: list[str], plan_hash: str, extra: dict) -> 
 
 
 def _results_table(study) -> str:
+    # matplotlib and rerun (cathlog.analysis) load when a study ends, never in its workers
     from cathlog.analysis import tables as tb
 
     parts = []
@@ -62,6 +63,7 @@ def _view_episodes(config: ExperimentConfig, name: str) -> range | None:
 def _views(
     result: ExperimentResult, config: ExperimentConfig, say: Callable[[str], None]
 ) -> list[Path]:
+    # rerun loads only for the views (start-up cost)
     from cathlog.analysis.rrd import export_episodes
 
     root, plan = result.root, result.plan
@@ -96,6 +98,7 @@ def _views(
 
 def write_outputs(result: ExperimentResult, config: ExperimentConfig, say) -> None:
     """The report and the views, unless those of the same finished runs are there."""
+    # matplotlib and rerun load only for the report (start-up cost)
     from cathlog.analysis import ReportConfig, write_report
 
     root, plan = result.root, result.plan

@@ -30,9 +30,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from cathlog.datasets import ConvertConfig, convert
 from cathlog.errors import ExperimentError
 from cathlog.experiment.plan import PLAN_FILE, Task
 from cathlog.fileio import write_json_atomic
+from cathlog.record.session import RecordConfig, run
+from cathlog.train.config import EvalConfig, train_config_from_dict
+from cathlog.train.expert_data import load_expert_data
+from cathlog.train.run import train
 
 MARKER = "experiment-task.json"
 LOGS = "logs"
@@ -164,16 +169,12 @@ def execute_task(call: TaskCall) -> dict[str, Any]:
 
 
 def _expert(root: Path, task: Task) -> dict[str, Any]:
-    from cathlog.record.session import RecordConfig, run
-
     config = RecordConfig(**{**task.config, "out": str(root / task.config["out"])})
     r = run(config, progress=False)
     return {**r, "path": str(Path(str(r["path"])).relative_to(root))}
 
 
 def _dataset(root: Path, task: Task) -> dict[str, Any]:
-    from cathlog.datasets import ConvertConfig, convert
-
     c = task.config
     config = ConvertConfig(
         **{
@@ -192,8 +193,6 @@ _EXPERT_CACHE: dict[tuple[str, int], Any] = {}
 
 
 def _expert_data(path: Path):
-    from cathlog.train.expert_data import load_expert_data
-
     key = (str(path.resolve()), (path / "meta" / "cathlog.json").stat().st_mtime_ns)
     if key not in _EXPERT_CACHE:
         _EXPERT_CACHE.clear()
@@ -203,9 +202,6 @@ def _expert_data(path: Path):
 
 def _train(root: Path, task: Task) -> dict[str, Any]:
     import dataclasses
-
-    from cathlog.train.config import train_config_from_dict
-    from cathlog.train.run import train
 
     config = train_config_from_dict(task.config)
     expert = None
@@ -219,8 +215,6 @@ def _train(root: Path, task: Task) -> dict[str, Any]:
 
 
 def _eval(root: Path, task: Task) -> dict[str, Any]:
-    from cathlog.train.config import EvalConfig
-
     # the function, by its module: once the submodule cathlog.train.evaluate is imported, it
     # shadows the package's evaluate() of the same name
     from cathlog.train.evaluate import evaluate

@@ -41,12 +41,15 @@ import gymnasium as gym
 import numpy as np
 
 from cathlog import constants as K
+from cathlog.control.correction import CorrectionConfig
+from cathlog.control.crossing import CrossingConfig, MeasureCrossings
 from cathlog.errors import ReplayError
 from cathlog.record import schema as s
 from cathlog.record.wrapper import RecordEpisodes
 from cathlog.replay import load
 from cathlog.replay.compare import Difference, Tally, compare_values, differences, tip_values
 from cathlog.replay.output import ReplayWriter
+from cathlog.sim.env import BifurcationNavEnv
 
 MODE = "actions"
 # what the replay copies beside its own records: the inputs it executed and compared with
@@ -224,7 +227,6 @@ def _measure_crossings(source: load.Source, env: gym.Env) -> gym.Env:
     compare_at = section.get("bifurcation_error", "off")
     if compare_at == "off":
         return env
-    from cathlog.control.crossing import CrossingConfig, MeasureCrossings
 
     return MeasureCrossings(env, CrossingConfig(compare_at=compare_at))
 
@@ -237,8 +239,6 @@ def _crossings_only(summary: s.EpisodeSummary) -> s.EpisodeSummary:
 
 def build_env(source: load.Source, phantom_override: str | None = None):
     """The env of the recording, from its config and phantom attachment."""
-    from cathlog.sim.env import BifurcationNavEnv
-
     phantom = load.source_phantom(source, phantom_override)
     return BifurcationNavEnv(load.env_config(source, phantom), phantom=phantom)
 
@@ -258,8 +258,6 @@ def replay_actions(
     ``tolerance``: absolute, for numbers (0: bit for bit). ``env_hook(env)`` may wrap or alter
     the rebuilt env before replaying (the benchmark perturbs it as another platform would).
     """
-    from cathlog.control.correction import CorrectionConfig
-
     env = build_env(source, phantom)
     if env_hook is not None:
         env = env_hook(env) or env

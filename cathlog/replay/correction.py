@@ -27,6 +27,8 @@ from typing import Any
 
 import numpy as np
 
+from cathlog.control.correction import CORRECTION_RULES, CorrectionConfig
+from cathlog.control.fuzzy import DEFAULT_RULES, FuzzyConfig, FuzzyController
 from cathlog.errors import ConfigError, ReplayError
 from cathlog.record import schema as s
 from cathlog.replay import load
@@ -100,9 +102,6 @@ def correction_stats(diffs: list[s.FuzzyDiff]) -> dict[str, float]:
 def recorded_fuzzy_config(source: load.Source):
     """The FuzzyConfig the recording's correction loop used (its ``fuzzy`` config; else the
     paper's sets with the table its ``correction.rules`` names; else the loop's default)."""
-    from cathlog.control.correction import CORRECTION_RULES, CorrectionConfig
-    from cathlog.control.fuzzy import DEFAULT_RULES, FuzzyConfig
-
     if "fuzzy" in source.config:
         return load.config_section(source, "fuzzy", FuzzyConfig)
     rules = load.config_section(source, "correction", CorrectionConfig).rules
@@ -114,9 +113,6 @@ def fuzzy_config_file(path: str | Path, base) -> Any:
     each replacing the ``base`` config's; ``"rules"`` is the 25 ``[trans set, rot set, out
     trans set, out rot set]`` lists, or ``"decoupled"`` / ``"default"`` for the built-in tables.
     """
-    from cathlog.control.correction import CORRECTION_RULES
-    from cathlog.control.fuzzy import DEFAULT_RULES, FuzzyConfig
-
     path = Path(path)
     try:
         doc = json.loads(path.read_text())
@@ -166,8 +162,6 @@ def replay_correction(
 ) -> list[CorrectionEpisode]:
     """Feed the recorded errors of ``episodes`` to a controller of ``config`` (a
     FuzzyConfig; default :func:`recorded_fuzzy_config`) and compare its commands."""
-    from cathlog.control.fuzzy import FuzzyController
-
     if not source.info.message_counts.get(s.TOPIC_FUZZY, 0):
         raise ReplayError(
             f"recording {source.path} holds no fuzzy iterations ({s.TOPIC_FUZZY} is empty): "

@@ -23,6 +23,9 @@ from cathlog.errors import ConfigError, PhantomError, ReplayError
 from cathlog.fileio import sha256_file
 from cathlog.record import reader
 from cathlog.record import schema as s
+from cathlog.sim.catalog import load_phantom
+from cathlog.sim.env import EnvConfig
+from cathlog.sim.phantom import parse_phantom
 
 
 @dataclass(frozen=True)
@@ -110,9 +113,6 @@ def source_phantom(source: Source, override: str | None = None):
     phantom changed since), else the config's name or path; ``override`` (``--phantom``)
     replaces both. None for an anatomy family (``family:renal``): the env regenerates each
     episode's anatomy from its seed."""
-    from cathlog.sim.catalog import load_phantom
-    from cathlog.sim.phantom import parse_phantom
-
     if override:
         return load_phantom(override)
     name = source.info.metadata.get(s.META_RECORDING, {}).get(s.KEY_PHANTOM_FILE, "")
@@ -189,8 +189,6 @@ def config_section[T](source: Source, name: str, cls: type[T]) -> T:
 
 def env_config(source: Source, phantom):
     """The recording's EnvConfig (``config["env"]``), set to run in ``phantom``."""
-    from cathlog.sim.env import EnvConfig
-
     if "env" not in source.config:
         raise ReplayError(
             f"recording {source.path} stores no env config (config key 'env'); it was not "

@@ -44,6 +44,9 @@ from cathlog.replay import load
 from cathlog.replay.compare import Tally, differences
 from cathlog.replay.output import ReplayWriter
 from cathlog.replay.recorded_frames import RecordedFrames
+from cathlog.sim.camera import Camera
+from cathlog.sim.env import EnvConfig
+from cathlog.vision.perception import Perceiver, PerceptionConfig
 from cathlog.vision.tracker import SOURCE_FRESH, SOURCE_REACQUIRED
 
 MODE = "perception"
@@ -141,8 +144,6 @@ def perception_stats(diffs: list[s.PerceptionDiff]) -> dict[str, float]:
 def resolve_config(source: load.Source, segmenter: str | None, overrides: dict | None):
     """The PerceptionConfig to replay with: the recording's, then ``overrides`` (fields of
     PerceptionConfig, e.g. from ``--perception-config``), then ``segmenter``."""
-    from cathlog.vision.perception import PerceptionConfig
-
     recorded = source.config.get("env", {}).get("perception", {})
     config = load.from_dict(PerceptionConfig, recorded, "env.perception")
     changes = {k: load.tuples(v) for k, v in (overrides or {}).items()}
@@ -197,10 +198,6 @@ def replay_perception(
 ) -> list[PerceptionEpisode]:
     """Perceive the recorded frames of ``episodes`` again with ``config`` (a
     PerceptionConfig; default the recording's) and compare (see the module docstring)."""
-    from cathlog.sim.camera import Camera
-    from cathlog.sim.env import EnvConfig
-    from cathlog.vision.perception import Perceiver
-
     if not source.info.message_counts.get(s.TOPIC_IMAGE, 0):
         raise ReplayError(
             f"recording {source.path} holds no camera frames ({s.TOPIC_IMAGE} is empty: it "

@@ -71,7 +71,7 @@ from cathlog.sim.camera import Camera, CameraConfig, Frame
 from cathlog.sim.catalog import load_phantom
 from cathlog.sim.catheter import CatheterConfig, CatheterSim
 from cathlog.sim.phantom import Phantom
-from cathlog.vision.perception import PerceptionConfig
+from cathlog.vision.perception import Perceiver, PerceptionConfig
 
 NEXT_BIFURCATION_SCALE_PX = 400.0
 # a pool's anatomies kept built (camera scene, roadmap) between resets; ~4 MB each at 960x720
@@ -192,8 +192,6 @@ class BifurcationNavEnv(gym.Env):
         camera = Camera(phantom, config.camera)
         perceiver = None
         if config.obs_mode == "image":
-            from cathlog.vision.perception import Perceiver
-
             perceiver = Perceiver(
                 config.perception,
                 entry_px=camera.to_px(phantom.entry_point),

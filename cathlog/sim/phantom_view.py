@@ -25,6 +25,7 @@ from scipy.optimize import linear_sum_assignment
 from cathlog.sim.camera import Camera, CameraConfig
 from cathlog.sim.catheter import CatheterConfig, find_ostia
 from cathlog.sim.phantom import Phantom
+from cathlog.vision.roadmap import roadmap_junctions
 
 # BGR colours
 _TRUE = (200, 90, 20)  # blue
@@ -68,8 +69,6 @@ class PhantomView:
 def inspect_phantom(phantom: Phantom, camera: CameraConfig | None = None) -> PhantomView:
     """Render ``phantom``'s camera and roadmap and match the junctions found in the roadmap
     image to the file's branch points."""
-    from cathlog.vision.roadmap import roadmap_junctions
-
     cam = Camera(phantom, camera)
     found = roadmap_junctions(cam.roadmap())
     mm = cam.spec.mm_per_px

@@ -18,6 +18,7 @@ from cathlog.train.schedule import HybridSchedule, TrainClock
 
 def train(config, *, expert=None):
     """One training run (see :func:`cathlog.train.run.train`)."""
+    # loaded on use: the package imports light (see above)
     from cathlog.train.run import train as _train
 
     return _train(config, expert=expert)
@@ -25,6 +26,7 @@ def train(config, *, expert=None):
 
 def evaluate(config):
     """The final policy alone (see :func:`cathlog.train.evaluate.evaluate`)."""
+    # loaded on use: the package imports light (see above)
     from cathlog.train.evaluate import evaluate as _evaluate
 
     return _evaluate(config)
@@ -32,6 +34,7 @@ def evaluate(config):
 
 def make_train_env(config, **kwargs):
     """The training env stack (see :func:`cathlog.train.envs.make_train_env`)."""
+    # loaded on use: the package imports light (see above)
     from cathlog.train.envs import make_train_env as _make
 
     return _make(config, **kwargs)

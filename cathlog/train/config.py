@@ -22,6 +22,7 @@ from typing import Any
 
 from cathlog import constants as K
 from cathlog.errors import ConfigError
+from cathlog.record.frames import FrameConfig
 from cathlog.sim.env import EnvConfig
 from cathlog.sim.families import phantom_label
 from cathlog.train.algorithms import get_algorithm
@@ -44,8 +45,6 @@ CROSSING_CHOICES = ("designated", "last_state", "off")  # MeasureCrossings' comp
 def frame_config(frames: str, every: int):
     """The recorder's :class:`~cathlog.record.frames.FrameConfig` for ``--frames`` and
     ``--frame-every`` (the preset's qualities, the given cadence)."""
-    from cathlog.record.frames import FrameConfig
-
     if frames == "training":
         return dataclasses.replace(FrameConfig.TRAINING, every=every)
     return FrameConfig(format=frames, every=every)

@@ -25,6 +25,7 @@ import numpy as np
 
 from cathlog import constants as K
 from cathlog.control.correction import CorrectionLoop
+from cathlog.control.crossing import CrossingConfig, MeasureCrossings
 from cathlog.control.eil import (
     EILConfig,
     ExpertInTheLoop,
@@ -35,6 +36,7 @@ from cathlog.control.eil import (
 from cathlog.control.eil import loop_config_sections as eil_sections
 from cathlog.control.expert import OracleExpert
 from cathlog.control.pose_source import make_pose_source
+from cathlog.record.wrapper import RecordEpisodes
 from cathlog.sim.env import BifurcationNavEnv, EnvConfig
 from cathlog.train.schedule import TrainClock
 
@@ -204,11 +206,7 @@ def make_train_env(
         )
         env = make_expert_in_the_loop(env, gate)
     if recorder is not None:
-        from cathlog.record.wrapper import RecordEpisodes
-
         if getattr(config, "bifurcation_error", "off") != "off":
-            from cathlog.control.crossing import CrossingConfig, MeasureCrossings
-
             env = MeasureCrossings(env, CrossingConfig(compare_at=config.bifurcation_error))
         every = config.frame_every if frame_every is None else frame_every
         env = RecordEpisodes(env, recorder, frame_every=every)

@@ -27,11 +27,18 @@ from typing import Any
 
 import numpy as np
 
+from cathlog.control.rollout import run_episode
 from cathlog.errors import ConfigError
 from cathlog.fileio import write_json_atomic
+from cathlog.progress import progress
+from cathlog.record import schema as s
+from cathlog.record.session import run_phantom_file
+from cathlog.record.writer import Recorder
 from cathlog.sim.families import phantom_label
+from cathlog.train.checkpoint import load_checkpoint
 from cathlog.train.config import EvalConfig, TrainConfig, train_config_from_dict
-from cathlog.train.run import EPISODES_FILE, _write_episodes
+from cathlog.train.envs import make_train_env
+from cathlog.train.run import EPISODES_FILE, _write_episodes, recording_options
 
 RECORDING_FILE = "eval.mcap"
 CONFIG_FILE = "eval-config.json"
@@ -115,15 +122,6 @@ def _prepare(out: Path, overwrite: bool) -> None:
 def evaluate(config: EvalConfig) -> EvalResult:
     """Run the checkpoint's policy alone for ``config.episodes`` episodes (module docstring)."""
     import torch
-
-    from cathlog.control.rollout import run_episode
-    from cathlog.progress import progress
-    from cathlog.record import schema as s
-    from cathlog.record.session import run_phantom_file
-    from cathlog.record.writer import Recorder
-    from cathlog.train.checkpoint import load_checkpoint
-    from cathlog.train.envs import make_train_env
-    from cathlog.train.run import recording_options
 
     torch.set_num_threads(1)
     start = time.monotonic()

@@ -16,7 +16,8 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from cathlog import constants as K
-from cathlog.errors import ExpertDataError
+from cathlog import datasets
+from cathlog.errors import DatasetError, ExpertDataError
 
 
 class ExpertData(NamedTuple):
@@ -94,15 +95,12 @@ def load_expert_data(root: str | Path, obs_names: tuple[str, ...] = K.OBS_NAMES)
     """The expert data of the LeRobot dataset at ``root``, checked against this env: every
     step of its demonstrator episodes and the corrections of any other episode
     (``cathlog.datasets.load_expert_transitions``)."""
-    from cathlog.errors import DatasetError
-
     root = Path(root)
     if not root.is_dir():
         raise ExpertDataError(
             f"--expert-data {str(root)!r}: no such dataset folder; make one with `cathlog "
             "record --policy expert --episodes N` and `cathlog convert`"
         )
-    from cathlog import datasets
 
     try:
         names = tuple(datasets.dataset_info(root)["obs_names"])

@@ -27,8 +27,15 @@ import numpy as np
 
 from cathlog.errors import ConfigError
 from cathlog.fileio import write_json_atomic
-from cathlog.train.config import TrainConfig
+from cathlog.progress import progress
+from cathlog.record import schema as s
+from cathlog.record.session import run_phantom_file
+from cathlog.record.writer import Recorder
+from cathlog.train.checkpoint import FINAL_NAME, save_checkpoint
+from cathlog.train.config import TrainConfig, frame_config
+from cathlog.train.envs import loop_config_sections, make_train_env
 from cathlog.train.expert_data import ExpertData, load_expert_data
+from cathlog.train.metrics import success_figures
 from cathlog.train.schedule import HybridSchedule, TrainClock
 
 CONFIG_FILE = "train-config.json"
@@ -88,11 +95,6 @@ def prepare_out(out: Path, overwrite: bool) -> Path:
 
 
 def _recorder(config: TrainConfig, out: Path, phantom: str):
-    from cathlog.record import schema as s
-    from cathlog.record.session import run_phantom_file
-    from cathlog.record.writer import Recorder
-    from cathlog.train.envs import loop_config_sections
-
     run = {
         s.KEY_RUN_KIND: "train",
         s.KEY_RUN_ALGORITHM: config.algo,
@@ -124,8 +126,6 @@ def recording_options(frames: str, frame_every: int) -> dict[str, Any]:
     """The Recorder's ``frames`` and chunk ``compression`` for ``--frames``/``--frame-every``:
     raw frames are nearly incompressible sensor noise (stored as they are); everything else,
     JPEG and the other compressed formats included, goes through zstd."""
-    from cathlog.train.config import frame_config
-
     frames_config = frame_config(frames, frame_every)
     raw = frames_config.format == "raw" and frames_config.recorded
     return {"frames": frames_config, "compression": "none" if raw else "zstd"}
@@ -133,6 +133,7 @@ def recording_options(frames: str, frame_every: int) -> dict[str, Any]:
 
 def build_model(config: TrainConfig, env, expert: ExpertData | None, clock: TrainClock):
     """The SB3 learner for ``config`` with cathlog's buffer, discriminator and warm start."""
+    # torch and SB3 load when a run starts, not when the package is imported (start-up cost)
     import torch
     from stable_baselines3.common.noise import NormalActionNoise
 
@@ -211,15 +212,12 @@ def train(config: TrainConfig, *, expert: ExpertData | None = None) -> TrainResu
     ``expert``: expert transitions to use instead of loading ``config.expert_data`` (tests,
     or a caller that already holds them); by default they are read from the dataset.
     """
+    # torch and SB3 load when a run starts, not when the package is imported (start-up cost)
     import torch
     from stable_baselines3.common.callbacks import CallbackList, StopTrainingOnMaxEpisodes
 
-    from cathlog.progress import progress
     from cathlog.train.callbacks import EpisodeLog
-    from cathlog.train.checkpoint import FINAL_NAME, save_checkpoint
-    from cathlog.train.envs import make_train_env
     from cathlog.train.learners import behaviour_clone
-    from cathlog.train.metrics import success_figures
 
     torch.set_num_threads(1)
     start = time.monotonic()

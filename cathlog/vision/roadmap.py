@@ -35,6 +35,7 @@ import numpy as np
 from scipy.sparse.csgraph import connected_components, dijkstra
 from skimage.morphology import remove_small_holes, remove_small_objects
 
+from cathlog.errors import ConfigError
 from cathlog.vision.geometry import px_to_xy
 from cathlog.vision.skeleton import distance_transform, skeleton_graph, skeletonize_mask
 
@@ -389,8 +390,6 @@ class RoadmapConfig:
     shading_allowance_px: float = 17.0
 
     def __post_init__(self) -> None:
-        from cathlog.errors import ConfigError
-
         if self.background_scale < 1 or self.background_px < 3 or self.smooth_px < 1:
             raise ConfigError(
                 "roadmap.background_scale must be >= 1, background_px >= 3, smooth_px >= 1"

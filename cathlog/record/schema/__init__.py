@@ -96,8 +96,19 @@ from cathlog.record.schema.constants import (  # noqa: F401
     TOPIC_TIP,
     VERSIONED_DISTRIBUTIONS,
 )
+
+# the foxglove helpers, and foxglove's well-known messages by the names the schema gave them
 from cathlog.record.schema.foxglove import (  # noqa: F401
     LOG_LEVELS,
+    Color,
+    CompressedImage,
+    CompressedVideo,
+    ImageAnnotations,
+    Log,
+    Point2,
+    PointsAnnotation,
+    PoseInFrame,
+    RawImage,
     check_image,
     compressed_image_bytes,
     compressed_video_bytes,
