@@ -16,7 +16,6 @@ import argparse
 
 from cathlog.commands._flags import ConfigFlags
 from cathlog.record.session import RecordConfig, run
-from cathlog.train.policy import make_policy
 
 FLAGS = ConfigFlags(RecordConfig)
 
@@ -26,6 +25,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    # cathlog.train loads ~2.8 s of modules more: only when a verb runs, not for its --help
+    from cathlog.train.policy import make_policy
+
     r = run(FLAGS.build(args), load_policy=make_policy)
     rate = r["successes"] / r["episodes"]  # type: ignore[operator]
     print(

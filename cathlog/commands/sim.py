@@ -15,7 +15,6 @@ from cathlog.commands._flags import ConfigFlags
 from cathlog.control.rollout import POLICIES, run_episodes, summarize
 from cathlog.errors import ConfigError
 from cathlog.sim.env import BifurcationNavEnv
-from cathlog.train.policy import make_policy
 
 
 @dataclass(frozen=True)
@@ -44,6 +43,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    # cathlog.train loads ~2.8 s of modules more: only when a verb runs, not for its --help
+    from cathlog.train.policy import make_policy
+
     config = FLAGS.build(args)
     env = BifurcationNavEnv(phantom=config.phantom)
     policy = make_policy(config.policy, env, config.seed)
