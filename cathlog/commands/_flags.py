@@ -160,6 +160,8 @@ def _add(parser: argparse.ArgumentParser, arg: _Arg, unset: bool) -> None:
             kwargs["nargs"] = flag.nargs or "+"
         if flag.metavar is not None:
             kwargs["metavar"] = flag.metavar
+        elif not positional and not arg.choices:
+            kwargs["metavar"] = name.lstrip("-").upper().replace("-", "_")
         if unset:
             kwargs["default"] = None
         elif default is not _MISSING:

@@ -30,13 +30,25 @@ FLAGS = ConfigFlags(
         Flag("study.aggregate", choices=("mean", "iqm")),
         Flag("study.resamples", "--bootstrap"),
         Flag("study.metrics.flank", help="neighbours each side for flanked success"),
-        "study.metrics.flank_edges",
+        Flag(
+            "study.metrics.flank_edges",
+            help="the first and last --flank episodes: truncate checks only the neighbours "
+            "that exist; strict never counts an episode with fewer",
+        ),
         Flag("study.metrics.window", "--convergence-window"),
         Flag("study.metrics.threshold", "--convergence-threshold"),
         Flag("study.metrics.rule", "--convergence-rule"),
-        "study.metrics.time_episodes",
-        "study.metrics.error_source",
-        "study.metrics.error_episodes",
+        Flag(
+            "study.metrics.time_episodes",
+            help="the episodes Avg. Time (s) is the mean over (until_convergence: all when "
+            "censored)",
+        ),
+        Flag(
+            "study.metrics.error_source",
+            help="Avg. Error from the deviations at every junction crossing (every algorithm), "
+            "or the final errors of the expert corrections (EIL runs only)",
+        ),
+        Flag("study.metrics.error_episodes", help="the episodes Avg. Error is the mean over"),
         Flag("rrd", help="do not write study.rrd"),
     ],
 )

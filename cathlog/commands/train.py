@@ -24,7 +24,7 @@ FLAGS = ConfigFlags(
     TrainConfig,
     [
         Flag("algo", help=f"{' | '.join(ALGORITHMS)}"),
-        "episodes",
+        Flag("episodes", help="training episodes, numbered from 0 (the paper's 300)"),
         Flag("seed", help="the run's seed"),
         Flag(
             "env.phantom",
