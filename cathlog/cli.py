@@ -16,6 +16,7 @@ import importlib
 import sys
 
 from cathlog.errors import CathlogError
+from cathlog.untrusted import Limits, add_limit_argument, printable, using
 
 # verb -> (module, one-line help). The help lives here so that --help imports nothing heavy.
 VERBS: dict[str, tuple[str, str]] = {
@@ -64,6 +65,7 @@ def build_parser(argv: list[str]) -> argparse.ArgumentParser:
         verb_parser.set_defaults(_module=module_name)
         if verb == chosen:
             importlib.import_module(module_name).add_arguments(verb_parser)
+            add_limit_argument(verb_parser)
     return parser
 
 
@@ -75,9 +77,11 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        return int(importlib.import_module(args._module).main(args) or 0)
+        with using(Limits().with_flags(args.limit)):  # --limit: for this verb only
+            return int(importlib.import_module(args._module).main(args) or 0)
     except CathlogError as err:
-        print(f"cathlog {args.verb}: error: {err}", file=sys.stderr)
+        # messages quote names from untrusted files: control characters are escaped
+        print(f"cathlog {args.verb}: error: {printable(err, 4000, newlines=True)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"cathlog {args.verb}: interrupted", file=sys.stderr)

@@ -14,9 +14,8 @@ uses the polyline exactly as written, so what the file says is what is checked.
 
 from __future__ import annotations
 
-import itertools
-import json
 import math
+import reprlib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -24,6 +23,7 @@ from pathlib import Path
 import numpy as np
 from scipy.interpolate import make_interp_spline
 
+from cathlog import untrusted
 from cathlog.errors import PhantomError
 
 FORMAT = "cathlog.phantom/1"
@@ -217,31 +217,35 @@ def load_phantom(name_or_path: str | Path) -> Phantom:
             f"(built-in: {', '.join(builtin_names())}); pass --phantom NAME or a path to a "
             f"{FORMAT} JSON file"
         )
+    data = untrusted.read_bytes(path, limit="phantom_bytes", error=PhantomError, what="phantom")
     try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as err:
-        raise PhantomError(f"phantom {path}: cannot read the file ({err})") from err
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise PhantomError(
+            f"phantom {path}: not UTF-8 text ({err.reason} at byte {err.start})"
+        ) from None
     return parse_phantom(text, str(path))
 
 
 def parse_phantom(text: str, origin: str = "<string>") -> Phantom:
-    """Validate the JSON text of a phantom and build its geometry; ``origin`` names it in errors."""
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise PhantomError(
-            f"{origin}: not valid JSON at line {err.lineno}, column {err.colno}: {err.msg}"
-        ) from err
+    """Validate the JSON text of a phantom and build its geometry; ``origin`` names it in errors.
+
+    The text is untrusted: its size, JSON depth, vessel and point counts, camera, scale, radii
+    and coordinates are checked against :func:`cathlog.untrusted.limits` before any geometry
+    is built, so a crafted file costs at most what the limits allow."""
+    origin = untrusted.printable(origin, 300)
+    doc = untrusted.loads(text, origin, error=PhantomError, limit="phantom_bytes")
     check = _Checker(origin)
     check.expect(isinstance(doc, dict), "(top level)", "a JSON object", type(doc).__name__)
     fmt = doc.get("format")
-    check.expect(fmt == FORMAT, "format", f"{FORMAT!r}", repr(fmt))
+    check.expect(fmt == FORMAT, "format", f"{FORMAT!r}", _short(fmt))
     units = doc.get("units", "mm")
-    check.expect(units == "mm", "units", "'mm'", repr(units))
+    check.expect(units == "mm", "units", "'mm'", _short(units))
     camera = _parse_camera(doc.get("camera"), check)
     raw = doc.get("vessels")
-    check.expect(isinstance(raw, list) and raw, "vessels", "a non-empty list", repr(raw)[:40])
-    vessels = _parse_vessels(raw, check)
+    check.expect(isinstance(raw, list) and raw, "vessels", "a non-empty list", _short(raw))
+    check.within(len(raw), "vessels", "vessels", "vessels")
+    vessels = _parse_vessels(raw, camera, check)
     root = _check_tree(vessels, doc.get("entry"), check)
     vessels = _attach_children(vessels, check)
     target = _parse_target(doc.get("target"), vessels, check)
@@ -251,8 +255,8 @@ def parse_phantom(text: str, origin: str = "<string>") -> Phantom:
         if v.children
     }
     return Phantom(
-        name=str(doc.get("name", Path(origin).stem)),
-        description=str(doc.get("description", "")),
+        name=check.text(doc.get("name", Path(origin).stem), "name"),
+        description=check.text(doc.get("description", ""), "description"),
         camera=camera,
         vessels=vessels,
         root=root,
@@ -279,50 +283,120 @@ class _Checker:
     def number(self, value: object, where: str, *, positive: bool = False) -> float:
         ok = isinstance(value, int | float) and not isinstance(value, bool)
         ok = ok and math.isfinite(value) and (value > 0 or not positive)
-        self.expect(ok, where, "a positive number" if positive else "a number", repr(value))
+        if not ok:  # the message only on failure: this runs for every coordinate
+            self.fail(where, "a positive number" if positive else "a number", _short(value))
         return float(value)
+
+    def within(self, value: float, where: str, what: str, limit: str) -> None:
+        """A PhantomError when ``value`` is above ``limits().<limit>`` (below, for *_min)."""
+        bound = getattr(untrusted.limits(), limit)
+        if (value < bound) if "_min" in limit else (value > bound):
+            raise untrusted.over_limit(PhantomError, self.origin, where, f"{value:g} {what}", limit)
+
+    def text(self, value: object, where: str) -> str:
+        self.expect(isinstance(value, str), where, "a string", _short(value))
+        return str(value)
+
+
+_REPR = reprlib.Repr(maxlevel=2, maxlist=4, maxdict=4, maxstring=40, maxother=40)
+
+
+def _short(value: object) -> str:
+    """A bounded, terminal-safe repr of a value from the file (a vessel list may be MBs)."""
+    return untrusted.printable(_REPR.repr(value), 80)
+
+
+MIN_CAMERA_PX = 8  # the smallest image the renderer and perception work on
 
 
 def _parse_camera(raw: object, check: _Checker) -> CameraSpec:
-    check.expect(isinstance(raw, dict), "camera", "an object", repr(raw))
-    width = check.number(raw.get("width_px"), "camera.width_px", positive=True)
-    height = check.number(raw.get("height_px"), "camera.height_px", positive=True)
+    check.expect(isinstance(raw, dict), "camera", "an object", _short(raw))
+    width, height = (_pixels(raw.get(key), f"camera.{key}", check) for key in _SIDES)
     scale = check.number(raw.get("mm_per_px"), "camera.mm_per_px", positive=True)
+    check.within(scale, "camera.mm_per_px", "mm/px", "mm_per_px_min")
+    check.within(scale, "camera.mm_per_px", "mm/px", "mm_per_px_max")
     center = raw.get("center_mm", [0.0, 0.0])
     check.expect(
-        isinstance(center, list) and len(center) == 2, "camera.center_mm", "[x, y]", repr(center)
+        isinstance(center, list) and len(center) == 2, "camera.center_mm", "[x, y]", _short(center)
     )
     cx, cy = (check.number(c, "camera.center_mm") for c in center)
     return CameraSpec(int(width), int(height), scale, (cx, cy))
 
 
-def _parse_vessels(raw: list, check: _Checker) -> dict[str, Vessel]:
+_SIDES = ("width_px", "height_px")
+
+
+def _pixels(value: object, where: str, check: _Checker) -> int:
+    """A camera side (px): a whole number, at least MIN_CAMERA_PX, within the camera_px limit."""
+    n = check.number(value, where, positive=True)
+    check.expect(
+        n.is_integer() and n >= MIN_CAMERA_PX, where, f"a whole number >= {MIN_CAMERA_PX}", f"{n:g}"
+    )
+    check.within(n, where, "px", "camera_px")
+    return int(n)
+
+
+def _view_box(camera: CameraSpec) -> tuple[np.ndarray, np.ndarray]:
+    """(low, high) (3,) mm: where centerline points may lie, the camera's view widened by the
+    view_margin limit on each side (x, y; z within the span of the larger side)."""
+    grow = 1.0 + 2.0 * untrusted.limits().view_margin
+    half = np.array([camera.width_px, camera.height_px], float) * camera.mm_per_px / 2.0 * grow
+    centre = np.array([*camera.center_mm, 0.0])
+    half = np.array([half[0], half[1], half.max()])
+    return centre - half, centre + half
+
+
+def _parse_vessels(raw: list, camera: CameraSpec, check: _Checker) -> dict[str, Vessel]:
     vessels: dict[str, Vessel] = {}
+    box = _view_box(camera)
+    points_total, length_total = 0, 0.0
     for i, item in enumerate(raw):
         where = f"vessels[{i}]"
-        check.expect(isinstance(item, dict), where, "an object", repr(item)[:40])
+        if not isinstance(item, dict):
+            check.fail(where, "an object", _short(item))
         vid = item.get("id")
-        check.expect(isinstance(vid, str) and vid != "", f"{where}.id", "a string", repr(vid))
-        where = f"vessels[{i}] ({vid!r})"
+        if not (isinstance(vid, str) and vid != ""):
+            check.fail(f"{where}.id", "a string", _short(vid))
+        where = f"vessels[{i}] ({untrusted.printable(repr(vid), 60)})"
         check.expect(vid not in vessels, f"{where}.id", "a unique id", f"a duplicate of {vid!r}")
         parent = item.get("parent")
-        check.expect(
-            parent is None or isinstance(parent, str), f"{where}.parent", "null or an id", parent
-        )
-        points = _parse_points(item.get("centerline"), f"{where}.centerline", check)
+        if not (parent is None or isinstance(parent, str)):
+            check.fail(f"{where}.parent", "null or an id", _short(parent))
+        points = _parse_points(item.get("centerline"), f"{where}.centerline", box, check)
+        points_total += len(points)
+        check.within(points_total, "vessels (all centerlines)", "points", "phantom_points")
+        length_total += float(np.sum(np.linalg.norm(np.diff(points, axis=0), axis=1)))
+        check.within(length_total, "vessels (all centerlines)", "mm long", "centerline_mm")
         radii = _parse_radii(item.get("radius"), len(points), f"{where}.radius", check)
         vessels[vid] = _build_vessel(vid, parent, points, radii)
     return vessels
 
 
-def _parse_points(raw: object, where: str, check: _Checker) -> np.ndarray:
-    check.expect(isinstance(raw, list), where, "a list of [x, y, z] points", repr(raw)[:40])
+def _parse_points(
+    raw: object, where: str, box: tuple[np.ndarray, np.ndarray], check: _Checker
+) -> np.ndarray:
+    if not isinstance(raw, list):
+        check.fail(where, "a list of [x, y, z] points", _short(raw))
     check.expect(len(raw) >= 2, where, "at least 2 points", f"{len(raw)}")
+    check.within(len(raw), where, "points", "points")
     for j, p in enumerate(raw):
-        check.expect(isinstance(p, list) and len(p) == 3, f"{where}[{j}]", "[x, y, z]", repr(p))
+        if not (isinstance(p, list) and len(p) == 3):
+            check.fail(f"{where}[{j}]", "[x, y, z]", _short(p))
         for c in p:
             check.number(c, f"{where}[{j}]")
     points = np.array(raw, dtype=float)
+    outside = np.flatnonzero(np.any((points < box[0]) | (points > box[1]), axis=1))
+    if len(outside):
+        j = int(outside[0])
+        raise untrusted.over_limit(
+            PhantomError,
+            check.origin,
+            f"{where}[{j}]",
+            f"the point {points[j].tolist()} mm, outside the camera's view "
+            f"(x {box[0][0]:g} to {box[1][0]:g}, y {box[0][1]:g} to {box[1][1]:g}, "
+            f"z {box[0][2]:g} to {box[1][2]:g} mm),",
+            "view_margin",
+        )
     steps = np.linalg.norm(np.diff(points, axis=0), axis=1)
     check.expect(bool(np.all(steps > 1e-6)), where, "distinct consecutive points", "a repeat")
     return points
@@ -331,12 +405,24 @@ def _parse_points(raw: object, where: str, check: _Checker) -> np.ndarray:
 def _parse_radii(raw: object, n: int, where: str, check: _Checker) -> np.ndarray:
     if isinstance(raw, list):
         check.expect(len(raw) == n, where, f"one radius per point ({n})", f"{len(raw)}")
-        return np.array([check.number(r, where, positive=True) for r in raw])
-    return np.full(n, check.number(raw, where, positive=True))
+        radii = np.array([check.number(r, where, positive=True) for r in raw])
+    else:
+        radii = np.full(n, check.number(raw, where, positive=True))
+    check.within(float(radii.min()), where, "mm", "radius_min_mm")
+    check.within(float(radii.max()), where, "mm", "radius_max_mm")
+    return radii
 
 
 def _build_vessel(vid: str, parent: str | None, points: np.ndarray, radii: np.ndarray) -> Vessel:
     chord = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
+    if len(points) == 2:  # a straight segment: its tables exactly, without a spline (~20x faster)
+        length = float(chord[-1])
+        s = np.arange(0.0, length + 1e-9, TABLE_STEP_MM)
+        direction = (points[1] - points[0]) / length
+        pos = points[0] + s[:, None] * direction
+        tan = np.repeat(direction[None, :], len(s), axis=0)
+        rad = np.interp(s, chord, radii)
+        return Vessel(vid, parent, points, radii, pos, tan, rad, length)
     k = min(3, len(points) - 1)
     spline = make_interp_spline(chord, points, k=k)
     # arc length of the spline, sampled finely enough that the table step is exact to ~1%
@@ -356,40 +442,60 @@ def _build_vessel(vid: str, parent: str | None, points: np.ndarray, radii: np.nd
 def _check_tree(vessels: dict[str, Vessel], entry: object, check: _Checker) -> str:
     for vid, v in vessels.items():
         if v.parent is not None and v.parent not in vessels:
-            check.fail(f"vessel {vid!r}.parent", "the id of another vessel", repr(v.parent))
+            check.fail(f"vessel {_short(vid)}.parent", "the id of another vessel", _short(v.parent))
     roots = [vid for vid, v in vessels.items() if v.parent is None]
-    for vid in vessels:  # cycles: walking up must reach a root within len(vessels) steps
-        seen, cur = [vid], vessels[vid].parent
-        while cur is not None:
-            if cur in seen:
-                check.fail(
-                    f"vessel {vid!r}.parent", "a tree (no cycles)", " -> ".join([*seen, cur])
-                )
-            seen.append(cur)
-            cur = vessels[cur].parent
-    check.expect(len(roots) == 1, "vessels", "exactly one root (parent: null)", f"{roots}")
-    check.expect(isinstance(entry, dict), "entry", '{"vessel": ID}', repr(entry))
+    _check_acyclic(vessels, check)
+    check.expect(len(roots) == 1, "vessels", "exactly one root (parent: null)", _short(roots))
+    check.expect(isinstance(entry, dict), "entry", '{"vessel": ID}', _short(entry))
     entry_vessel = entry.get("vessel")
-    check.expect(entry_vessel in vessels, "entry.vessel", "a vessel id", repr(entry_vessel))
     check.expect(
-        entry_vessel == roots[0], "entry.vessel", f"the root vessel {roots[0]!r}", entry_vessel
+        isinstance(entry_vessel, str) and entry_vessel in vessels,
+        "entry.vessel",
+        "a vessel id",
+        _short(entry_vessel),
+    )
+    check.expect(
+        entry_vessel == roots[0],
+        "entry.vessel",
+        f"the root vessel {_short(roots[0])}",
+        _short(entry_vessel),
     )
     return roots[0]
 
 
+def _check_acyclic(vessels: dict[str, Vessel], check: _Checker) -> None:
+    """Walking up from every vessel reaches the root: linear time, as each vessel is walked
+    over once (a walk stops at the first vessel already known to reach the root)."""
+    reaches_root: set[str] = set()
+    for vid in vessels:
+        path: list[str] = []
+        on_path: set[str] = set()
+        cur: str | None = vid
+        while cur is not None and cur not in reaches_root:
+            if cur in on_path:
+                cycle = [*path[path.index(cur) :], cur]
+                shown = " -> ".join(untrusted.printable(c, 40) for c in cycle[:8])
+                check.fail(
+                    f"vessel {_short(cur)}.parent",
+                    "a tree (no cycles)",
+                    shown + (" -> ..." if len(cycle) > 8 else ""),
+                )
+            path.append(cur)
+            on_path.add(cur)
+            cur = vessels[cur].parent
+        reaches_root.update(path)
+
+
 def _polyline_closest(points: np.ndarray, q: np.ndarray) -> tuple[float, float, float]:
-    """(distance mm, arc mm along the polyline, segment fraction) of the closest point to q."""
-    best = (math.inf, 0.0, 0.0)
-    arc0 = 0.0
-    for a, b in itertools.pairwise(points):
-        ab = b - a
-        seg = float(np.linalg.norm(ab))
-        t = float(np.clip(np.dot(q - a, ab) / (seg * seg), 0.0, 1.0))
-        d = float(np.linalg.norm(a + t * ab - q))
-        if d < best[0]:
-            best = (d, arc0 + t * seg, t)
-        arc0 += seg
-    return best
+    """(distance mm, arc mm along the polyline, segment fraction) of the closest point to q
+    (the first segment of the closest, as a loop over them would find)."""
+    a, ab = points[:-1], np.diff(points, axis=0)
+    seg = np.linalg.norm(ab, axis=1)
+    t = np.clip(np.einsum("ij,ij->i", q - a, ab) / (seg * seg), 0.0, 1.0)
+    d = np.linalg.norm(a + t[:, None] * ab - q, axis=1)
+    i = int(np.argmin(d))
+    arc0 = float(np.sum(seg[:i]))
+    return float(d[i]), arc0 + float(t[i] * seg[i]), float(t[i])
 
 
 def _attach_children(vessels: dict[str, Vessel], check: _Checker) -> dict[str, Vessel]:
@@ -430,9 +536,11 @@ def _attach_children(vessels: dict[str, Vessel], check: _Checker) -> dict[str, V
 
 
 def _parse_target(raw: object, vessels: dict[str, Vessel], check: _Checker) -> Target:
-    check.expect(isinstance(raw, dict), "target", "an object", repr(raw))
+    check.expect(isinstance(raw, dict), "target", "an object", _short(raw))
     vid = raw.get("vessel")
-    check.expect(vid in vessels, "target.vessel", "a vessel id", repr(vid))
+    check.expect(
+        isinstance(vid, str) and vid in vessels, "target.vessel", "a vessel id", _short(vid)
+    )
     arc = check.number(raw.get("arc_mm"), "target.arc_mm")
     tol = check.number(raw.get("tolerance_mm"), "target.tolerance_mm", positive=True)
     written = float(np.sum(np.linalg.norm(np.diff(vessels[vid].points, axis=0), axis=1)))

@@ -22,6 +22,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from cathlog.errors import ConfigError
+from cathlog.untrusted import printable
 
 
 @dataclass(frozen=True)
@@ -93,7 +94,7 @@ def run_show(args: argparse.Namespace) -> int:
     phantom = load_phantom(config.phantom)
     view = inspect_phantom(phantom)
     for line in describe_phantom(view):
-        print(line)
+        print(printable(line, 1000))  # vessel ids and names come from the file
     out = Path(config.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     if not cv2.imwrite(str(out), draw_phantom(view)):

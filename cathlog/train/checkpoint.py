@@ -27,10 +27,24 @@ refused (:class:`CheckpointError`), never unpickled; then SB3 loads the same byt
 ``custom_objects``. Nothing from the file is unpickled and tensors load with
 ``weights_only=True``. ``cathlog eval``, ``cathlog record --policy PATH.zip`` and
 ``cathlog sim --policy PATH.zip`` all load through here.
+
+**An allowlist of ``data`` keys.** SB3's ``load`` copies every ``data`` entry onto the model
+(``model.__dict__.update(data)``) and, when no env is passed, calls ``gym.make`` on a plain
+``data["env"]`` string: a file naming ``"env": "this:CartPole-v1"`` would import the module
+``this``. So only the keys SB3 2.x writes for SAC and TD3 (:data:`DATA_KEYS`) may appear,
+``env`` is always replaced by None, and containers may appear only where SB3 writes them;
+anything else is refused before SB3 sees the file. The file's size, its members' unpacked
+size and the JSON depth of ``data`` and ``cathlog-checkpoint.json`` are bounded by
+:mod:`cathlog.untrusted` (``--limit checkpoint_bytes=...``).
+
+**The phantom.** A checkpoint trained on a phantom file carries that file's text as the member
+``cathlog-phantom.json`` (its SHA-256 in ``cathlog-checkpoint.json``): :func:`checkpoint_phantom`
+returns it, checked, and never opens a path the checkpoint names.
 """
 
 from __future__ import annotations
 
+import hashlib
 import io
 import json
 import os
@@ -42,10 +56,14 @@ from typing import Any
 
 import numpy as np
 
+from cathlog import untrusted
 from cathlog.errors import CheckpointError
 
 META_MEMBER = "cathlog-checkpoint.json"
 DISCRIMINATOR_MEMBER = "cathlog-discriminator.pt"  # not .pth: SB3's loader would take it
+PHANTOM_MEMBER = (
+    "cathlog-phantom.json"  # the phantom file trained on (not a built-in, not a family)
+)
 FORMAT = "cathlog.checkpoint/1"
 FINAL_NAME = "final.zip"
 
@@ -53,6 +71,42 @@ _POLICY_MODULES = {
     "stable_baselines3.sac.policies": "sac",
     "stable_baselines3.td3.policies": "td3",
 }
+# every key SB3 2.x writes into ``data`` for SAC and TD3 (``model.save``); nothing else passes
+DATA_KEYS = frozenset(
+    {
+        *("_current_progress_remaining", "_episode_num", "_last_episode_starts", "_last_obs"),
+        *("_last_original_obs", "_n_updates", "_num_timesteps_at_start", "_stats_window_size"),
+        *("_total_timesteps", "action_noise", "action_space", "batch_size", "buffer_size"),
+        *("ep_info_buffer", "ep_success_buffer", "gamma", "gradient_steps", "learning_rate"),
+        *("learning_starts", "lr_schedule", "n_envs", "n_steps", "num_timesteps"),
+        *("observation_space", "optimize_memory_usage", "policy_class", "policy_kwargs"),
+        *("replay_buffer_class", "replay_buffer_kwargs", "sde_sample_freq", "seed"),
+        *("start_time", "tau", "tensorboard_log", "train_freq", "use_sde", "use_sde_at_warmup"),
+        "verbose",
+        # SAC
+        *("ent_coef", "target_entropy", "target_update_interval"),
+        *("batch_norm_stats", "batch_norm_stats_target"),
+        # TD3
+        *("policy_delay", "target_noise_clip", "target_policy_noise"),
+        *("actor_batch_norm_stats", "actor_batch_norm_stats_target"),
+        *("critic_batch_norm_stats", "critic_batch_norm_stats_target"),
+        "env",  # written by older SB3 versions; always replaced by None (module docstring)
+    }
+)
+# keys whose plain-JSON value may be a list or an object (every other plain value is a scalar)
+_CONTAINER_KEYS = frozenset(
+    {
+        "policy_kwargs",
+        "replay_buffer_kwargs",
+        "batch_norm_stats",
+        "batch_norm_stats_target",
+        "actor_batch_norm_stats",
+        "actor_batch_norm_stats_target",
+        "critic_batch_norm_stats",
+        "critic_batch_norm_stats_target",
+    }
+)
+_POLICY_KWARGS = ("net_arch", "use_sde", "log_std_init", "n_critics", "share_features_extractor")
 _NUMBER = re.compile(r"[-+]?(?:inf|nan|\d+\.?\d*(?:[eE][-+]?\d+)?|\.\d+(?:[eE][-+]?\d+)?)")
 
 
@@ -66,6 +120,7 @@ class CheckpointInfo:
     episode: int = -1  # episodes trained when saved; -1 unknown
     config: dict[str, Any] = field(default_factory=dict)  # the TrainConfig as saved ({} if none)
     has_discriminator: bool = False
+    phantom_text: str | None = None  # the attached phantom file, checked by its SHA-256
 
     @property
     def seed(self) -> int | None:
@@ -73,7 +128,8 @@ class CheckpointInfo:
 
     @property
     def phantom(self) -> str:
-        return str(self.config.get("env", {}).get("phantom", ""))
+        env = self.config.get("env")
+        return str(env.get("phantom", "")) if isinstance(env, dict) else ""
 
 
 @dataclass
@@ -109,8 +165,13 @@ def save_checkpoint(
         "episode": episode,
         "config": config,
     }
+    phantom_text = _phantom_text(config)
+    if phantom_text is not None:
+        meta["phantom_sha256"] = hashlib.sha256(phantom_text.encode()).hexdigest()
     with zipfile.ZipFile(buf, mode="a") as archive:
         archive.writestr(META_MEMBER, json.dumps(meta, indent=2, default=str))
+        if phantom_text is not None:
+            archive.writestr(PHANTOM_MEMBER, phantom_text)
         if discriminator is not None:
             d = io.BytesIO()
             torch.save(discriminator.state_dict(), d)
@@ -120,6 +181,39 @@ def save_checkpoint(
     tmp.write_bytes(buf.getvalue())
     os.replace(tmp, path)
     return path
+
+
+def _phantom_text(config: dict[str, Any]) -> str | None:
+    """The text of the phantom file a run trained on; None for a built-in or a family (those
+    are cathlog's own: a name is enough)."""
+    from cathlog.sim.families import is_family
+    from cathlog.sim.phantom import builtin_names, load_phantom
+
+    name = str((config.get("env") or {}).get("phantom", ""))
+    if not name or is_family(name) or name.removeprefix("builtin:") in builtin_names():
+        return None
+    return load_phantom(name).source
+
+
+def checkpoint_phantom(info: CheckpointInfo) -> tuple[str, str | None]:
+    """(name, text) of the phantom a checkpoint trained on: a built-in or a family by name
+    (text None), else the text of its attached phantom, checked by its SHA-256. A checkpoint
+    naming a phantom file it does not carry is refused: a path inside a checkpoint is never
+    opened (it could name ``/dev/zero`` or another user's file)."""
+    from cathlog.sim.families import is_family
+    from cathlog.sim.phantom import builtin_names
+
+    name = info.phantom
+    if not name or is_family(name) or name.removeprefix("builtin:") in builtin_names():
+        return name, None
+    shown = untrusted.printable(repr(name), 120)
+    if info.phantom_text is None:
+        raise CheckpointError(
+            f"{info.path}: trained on the phantom file {shown}, which it does not carry "
+            f"(no {PHANTOM_MEMBER}); cathlog does not open paths named inside a checkpoint: "
+            "pass --phantom PATH with the phantom file if you trust it"
+        )
+    return name, info.phantom_text
 
 
 # --- reading -------------------------------------------------------------------------------------
@@ -146,42 +240,118 @@ def resolve_checkpoint(path: str | os.PathLike[str], flag: str = "--checkpoint")
 
 
 def _open(path: Path) -> tuple[bytes, zipfile.ZipFile]:
-    raw = path.read_bytes()
+    raw = untrusted.read_bytes(
+        path, limit="checkpoint_bytes", error=CheckpointError, what="checkpoint"
+    )
     try:
-        return raw, zipfile.ZipFile(io.BytesIO(raw))
-    except zipfile.BadZipFile:
+        archive = zipfile.ZipFile(io.BytesIO(raw))
+    except (zipfile.BadZipFile, ValueError, OSError):  # ValueError, OSError: damaged headers
         raise CheckpointError(
             f"{path}: not a checkpoint (not a zip archive); it may be truncated or another "
             "file; train again or give the .zip that `cathlog train` wrote"
         ) from None
+    unpacked = sum(item.file_size for item in archive.infolist())
+    if unpacked > untrusted.limits().checkpoint_unpacked_bytes:
+        archive.close()
+        raise untrusted.over_limit(
+            CheckpointError,
+            path,
+            "members",
+            f"{unpacked} bytes unpacked",
+            "checkpoint_unpacked_bytes",
+        )
+    return raw, archive
+
+
+def _member_json(path: Path, archive: zipfile.ZipFile, name: str) -> Any:
+    try:
+        blob = archive.read(name)
+    except KeyError:
+        raise
+    except Exception as err:  # zipfile, zlib and lzma raise many kinds for a damaged member
+        raise CheckpointError(f"{path}: its {name!r} entry is corrupt ({err})") from None
+    return untrusted.loads(blob, f"{path}: entry {name!r}", error=CheckpointError)
 
 
 def _data(path: Path, archive: zipfile.ZipFile) -> dict[str, Any]:
     try:
-        data = json.loads(archive.read("data").decode())
+        data = _member_json(path, archive, "data")
     except KeyError:
         raise CheckpointError(
             f"{path}: no 'data' entry: not a stable-baselines3 checkpoint, or truncated"
         ) from None
-    except (zipfile.BadZipFile, UnicodeDecodeError, json.JSONDecodeError, OSError) as err:
-        raise CheckpointError(f"{path}: its 'data' entry is corrupt ({err})") from None
     if not isinstance(data, dict):
         raise CheckpointError(f"{path}: its 'data' entry is not a JSON object")
+    _check_keys(path, data)
     return data
+
+
+def _check_keys(path: Path, data: dict[str, Any]) -> None:
+    """Only the keys SB3 writes, with plain values of the kinds it writes (module docstring)."""
+    unknown = sorted(k for k in data if k not in DATA_KEYS)
+    if unknown:
+        shown = ", ".join(untrusted.printable(repr(k), 40) for k in unknown[:8])
+        raise CheckpointError(
+            f"{path}: its 'data' holds keys a SAC or TD3 checkpoint does not have ({shown}); "
+            "stable-baselines3 would set them on the model (and import the module a plain "
+            "'env' names), so the checkpoint is refused. Was it altered since it was written?"
+        )
+    for key, value in data.items():
+        if key in _CONTAINER_KEYS or _pickled(value) or key == "env":
+            continue
+        if isinstance(value, dict | list):
+            raise CheckpointError(
+                f"{path}: its 'data' entry {key!r} is a {type(value).__name__}; "
+                "stable-baselines3 writes a plain number, string or null there: refused"
+            )
+    kwargs = data.get("policy_kwargs")
+    if isinstance(kwargs, dict) and not _pickled(kwargs):
+        extra = sorted(k for k in kwargs if k not in _POLICY_KWARGS)
+        if extra:
+            raise CheckpointError(
+                f"{path}: policy_kwargs holds {', '.join(map(repr, extra[:8]))}; cathlog "
+                f"rebuilds policies from {', '.join(_POLICY_KWARGS)} only: refused"
+            )
 
 
 def _meta(path: Path, archive: zipfile.ZipFile) -> dict[str, Any]:
     if META_MEMBER not in archive.namelist():
         return {}
-    try:
-        meta = json.loads(archive.read(META_MEMBER).decode())
-    except (zipfile.BadZipFile, UnicodeDecodeError, json.JSONDecodeError, OSError) as err:
-        raise CheckpointError(f"{path}: its {META_MEMBER} is corrupt ({err})") from None
+    meta = _member_json(path, archive, META_MEMBER)
     if not isinstance(meta, dict) or meta.get("format") != FORMAT:
         raise CheckpointError(
             f"{path}: {META_MEMBER} is not of format {FORMAT!r}; this cathlog cannot read it"
         )
+    kinds = {"algorithm": str, "learner": str, "episode": int, "config": dict}
+    for key, kind in kinds.items():
+        value = meta.get(key)
+        if value is not None and (not isinstance(value, kind) or isinstance(value, bool)):
+            raise CheckpointError(
+                f"{path}: {META_MEMBER} field {key!r} is {type(value).__name__}, expected "
+                f"{kind.__name__}; the checkpoint was altered or damaged"
+            )
     return meta
+
+
+def _attached_phantom(path: Path, archive: zipfile.ZipFile, meta: dict[str, Any]) -> str | None:
+    """The text of the attached phantom, checked by the SHA-256 its metadata holds."""
+    if PHANTOM_MEMBER not in archive.namelist():
+        return None
+    try:
+        blob = archive.read(PHANTOM_MEMBER)
+    except Exception as err:  # zipfile, zlib and lzma raise many kinds for a damaged member
+        raise CheckpointError(f"{path}: its {PHANTOM_MEMBER} is corrupt ({err})") from None
+    origin = f"{path}: entry {PHANTOM_MEMBER!r}"
+    untrusted.check_size(blob, origin, limit="phantom_bytes", error=CheckpointError)
+    if hashlib.sha256(blob).hexdigest() != meta.get("phantom_sha256"):
+        raise CheckpointError(
+            f"{origin}: its SHA-256 differs from the one {META_MEMBER} records; the "
+            "checkpoint was altered or damaged: refused"
+        )
+    try:
+        return blob.decode("utf-8")
+    except UnicodeDecodeError:
+        raise CheckpointError(f"{origin}: not UTF-8 text") from None
 
 
 def _learner(path: Path, data: dict[str, Any], meta: dict[str, Any]) -> str:
@@ -213,6 +383,7 @@ def read_checkpoint_info(
             episode=int(meta.get("episode", -1)),
             config=dict(meta.get("config") or {}),
             has_discriminator=DISCRIMINATOR_MEMBER in archive.namelist(),
+            phantom_text=_attached_phantom(p, archive, meta),
         )
 
 
@@ -229,6 +400,7 @@ def load_checkpoint(
         data, meta = _data(p, archive), _meta(p, archive)
         learner = _learner(p, data, meta)
         custom = safe_objects(p, data, learner)
+        phantom_text = _attached_phantom(p, archive, meta)
         disc_state = None
         if DISCRIMINATOR_MEMBER in archive.namelist():
             try:
@@ -254,6 +426,7 @@ def load_checkpoint(
         episode=int(meta.get("episode", -1)),
         config=dict(meta.get("config") or {}),
         has_discriminator=disc_state is not None,
+        phantom_text=phantom_text,
     )
     return Checkpoint(info=info, model=model, discriminator_state=disc_state)
 
@@ -289,6 +462,7 @@ def safe_objects(path: Path, data: dict[str, Any], learner: str) -> dict[str, An
         "_last_episode_starts": None,
         "ep_info_buffer": None,
         "ep_success_buffer": None,
+        "env": None,  # never the file's: SB3 would gym.make a plain string (module docstring)
     }
     for key in ("observation_space", "action_space"):
         custom[key] = _box(path, key, data.get(key))

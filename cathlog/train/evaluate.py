@@ -20,6 +20,7 @@ loop variants includes the expert's corrections.
 from __future__ import annotations
 
 import dataclasses
+import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,7 +36,8 @@ from cathlog.train.run import EPISODES_FILE, _write_episodes, write_json_atomic
 RECORDING_FILE = "eval.mcap"
 CONFIG_FILE = "eval-config.json"
 SUMMARY_FILE = "eval-summary.json"  # the completion marker
-_OUTPUTS = (SUMMARY_FILE, EPISODES_FILE, RECORDING_FILE, CONFIG_FILE)
+PHANTOM_FILE = "phantom.json"  # the checkpoint's attached phantom, when it trained on a file
+_OUTPUTS = (SUMMARY_FILE, EPISODES_FILE, RECORDING_FILE, CONFIG_FILE, PHANTOM_FILE)
 
 
 @dataclass(frozen=True)
@@ -98,6 +100,12 @@ def default_out(config: EvalConfig, checkpoint: Path, phantom: str) -> Path:
     return Path("recordings/eval") / checkpoint.stem / name
 
 
+def write_text_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.partial")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
 def _prepare(out: Path, overwrite: bool) -> None:
     existing = [n for n in _OUTPUTS if (out / n).exists()]
     if existing and not overwrite:
@@ -120,7 +128,8 @@ def evaluate(config: EvalConfig) -> EvalResult:
     from cathlog.record import schema as s
     from cathlog.record.cli import run_phantom_file
     from cathlog.record.writer import Recorder
-    from cathlog.train.checkpoint import load_checkpoint
+    from cathlog.sim.phantom import parse_phantom
+    from cathlog.train.checkpoint import PHANTOM_MEMBER, checkpoint_phantom, load_checkpoint
     from cathlog.train.envs import make_train_env
     from cathlog.train.run import recording_options
 
@@ -128,10 +137,20 @@ def evaluate(config: EvalConfig) -> EvalResult:
     start = time.monotonic()
     ckpt = load_checkpoint(config.checkpoint)
     train_config = training_config(ckpt.info)
-    phantom = config.phantom or train_config.phantom
-    env_config = dataclasses.replace(train_config.env, phantom=phantom)
+    # the phantom: --phantom, else the checkpoint's by name or its attached file (a path inside
+    # the checkpoint is never opened); every input is checked before anything is written
+    phantom, attached = (config.phantom, None) if config.phantom else checkpoint_phantom(ckpt.info)
     out = default_out(config, ckpt.info.path, phantom)
+    if attached is None:
+        env_phantom, phantom_attachment = phantom, run_phantom_file(phantom)
+    else:
+        parse_phantom(attached, f"{ckpt.info.path}#{PHANTOM_MEMBER}")
     _prepare(out, config.overwrite)
+    if attached is not None:
+        write_text_atomic(out / PHANTOM_FILE, attached)
+        env_phantom = str(out / PHANTOM_FILE)
+        phantom_attachment = out / PHANTOM_FILE
+    env_config = dataclasses.replace(train_config.env, phantom=env_phantom)
     full = {
         "eval": config.to_dict(),
         "checkpoint": str(ckpt.info.path),
@@ -154,7 +173,7 @@ def evaluate(config: EvalConfig) -> EvalResult:
         config=full,
         seed=train_config.seed,
         run=run,
-        phantom=run_phantom_file(phantom),
+        phantom=phantom_attachment,
         overwrite=config.overwrite,
         **recording_options(config.frames, config.frame_every),
     )

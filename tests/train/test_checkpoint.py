@@ -86,7 +86,9 @@ def test_a_checkpoint_loads_and_acts_and_says_what_it_is(checkpoint):
 def test_a_pickled_entry_cathlog_cannot_replace_is_refused_not_run(checkpoint, tmp_path):
     canary = tmp_path / "canary"
     bad = _rewrite(checkpoint, tmp_path / "bad.zip", lambda d: d.update(evil=_payload(canary)))
-    with pytest.raises(CheckpointError, match=r"pickled entries .*evil.* refused"):
+    with pytest.raises(
+        CheckpointError, match=r"keys a SAC or TD3 checkpoint does not have .*evil.*refused"
+    ):
         load_checkpoint(bad)
     assert not canary.exists()
 
@@ -140,7 +142,7 @@ def test_corrupt_members_and_wrong_shapes_are_clear(checkpoint, tmp_path):
         for item in zin.infolist():
             blob = b"{not json" if item.filename == META_MEMBER else zin.read(item.filename)
             z.writestr(item, blob)
-    with pytest.raises(CheckpointError, match=r"cathlog-checkpoint.json is corrupt"):
+    with pytest.raises(CheckpointError, match=r"cathlog-checkpoint.json.*not valid JSON"):
         read_checkpoint_info(tmp_path / "meta.zip")
     with pytest.raises(CheckpointError, match="no such file"):
         load_checkpoint(tmp_path / "missing.zip")
