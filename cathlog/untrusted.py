@@ -211,7 +211,7 @@ def check_regular(path: str | os.PathLike[str], *, error: type[CathlogError], wh
     try:
         st = os.stat(path)
     except OSError as err:
-        raise error(f"{what} {path}: cannot open it ({err.strerror or err})") from None
+        raise error(f"cannot open {what} {path}: {err.strerror or err}") from None
     if not stat.S_ISREG(st.st_mode):
         raise error(
             f"{what} {path}: not a regular file ({_kind(st.st_mode)}); cathlog reads only "

@@ -10,7 +10,6 @@ file, in log-time order, and paired step by step.
 from __future__ import annotations
 
 import hashlib
-import json
 import os
 from collections.abc import Iterable, Iterator
 from contextlib import closing
@@ -145,9 +144,14 @@ def phantom_attachment(source: Source) -> bytes:
 
 def phantom_target(phantom: bytes) -> str:
     """The target vessel a phantom file names ("" when it names none)."""
+    from cathlog import untrusted
+
     try:
-        return str(json.loads(phantom).get("target", {}).get("vessel", "")) if phantom else ""
-    except (ValueError, AttributeError):
+        origin = "phantom attachment"
+        limit = "phantom_bytes"
+        doc = untrusted.loads(phantom, origin, error=RecordingError, limit=limit) if phantom else {}
+        return str(doc.get("target", {}).get("vessel", ""))
+    except (RecordingError, AttributeError):  # untrusted bytes: no target is "" (as none)
         return ""
 
 

@@ -13,12 +13,17 @@ element, named by the file's ``names`` metadata: ``observation.tip_x``, ``action
 Frames decode from every format the recorder writes (raw, JPEG, PNG, H.264 video; see
 :mod:`cathlog.record.frames`); a video episode decodes from its first frame, an IDR frame,
 whichever episode is asked for.
+
+Integrity. A recording is untrusted input (:mod:`cathlog.untrusted`): only a regular file is
+opened, every chunk's CRC is checked as it is read (``make_reader(validate_crcs=True)``), so a
+damaged chunk is one :class:`~cathlog.errors.RecordingError` naming the file and the chunk's
+byte range (``cathlog recover`` drops such chunks), and the config and names metadata are JSON
+bounded in size and depth.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
@@ -30,7 +35,9 @@ import pandas as pd
 from mcap.decoder import DecoderFactory
 from mcap.reader import McapReader, make_reader
 from mcap.records import Schema
+from mcap.stream_reader import CRCValidationError
 
+from cathlog import untrusted
 from cathlog.errors import RecordingError
 from cathlog.record import schema as s
 from cathlog.record.frames import FrameDecoder
@@ -79,17 +86,73 @@ def _recover_hint(path: Path) -> str:
     return f"run `cathlog recover {path}` to rewrite its complete episodes into a new file"
 
 
+class DamagedChunkError(RecordingError):
+    """A chunk of a recording whose bytes are not what was written (CRC or decoding fails)."""
+
+
+class CheckedReader:
+    """An MCAP reader whose message iterators turn a damaged chunk into one
+    :class:`DamagedChunkError` naming the file and the chunk's byte range (everything else
+    is the wrapped ``McapReader``'s)."""
+
+    def __init__(self, reader: McapReader, path: Path):
+        self._reader = reader
+        self.path = path
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._reader, name)
+
+    def iter_decoded_messages(self, *args: Any, **kwargs: Any) -> Iterator[Any]:
+        try:
+            yield from self._reader.iter_decoded_messages(*args, **kwargs)
+        except RecordingError:
+            raise
+        except Exception as err:  # mcap, zstd and protobuf raise many kinds for damaged bytes
+            raise self._damaged(err) from None
+
+    def iter_messages(self, *args: Any, **kwargs: Any) -> Iterator[Any]:
+        try:
+            yield from self._reader.iter_messages(*args, **kwargs)
+        except Exception as err:  # as above
+            raise self._damaged(err) from None
+
+    def _damaged(self, err: Exception) -> DamagedChunkError:
+        where = "a chunk"
+        if isinstance(err, CRCValidationError):
+            where = chunk_range(self._reader, err.record) or where
+        return DamagedChunkError(
+            f"recording {self.path}: {where} is damaged ({untrusted.printable(err, 160)}); its "
+            f"messages cannot be trusted: {_recover_hint(self.path)} (it drops damaged chunks)"
+        )
+
+
+def chunk_range(reader: McapReader, chunk: Any) -> str:
+    """ "bytes START-END" of ``chunk`` in the file, found by its index in the summary."""
+    summary = reader.get_summary()
+    for index in summary.chunk_indexes if summary is not None else ():
+        if (index.message_start_time, index.message_end_time, index.uncompressed_size) == (
+            getattr(chunk, "message_start_time", None),
+            getattr(chunk, "message_end_time", None),
+            getattr(chunk, "uncompressed_size", None),
+        ):
+            start = index.chunk_start_offset
+            return f"the chunk at bytes {start}-{start + index.chunk_length}"
+    return ""
+
+
 @contextmanager
 def open_recording(path: str | os.PathLike[str]) -> Iterator[McapReader]:
-    """An MCAP reader of a checked cathlog recording: MCAP, with a summary, known schema."""
+    """An MCAP reader of a checked cathlog recording: MCAP, with a summary, known schema;
+    chunk CRCs are validated as chunks are read (module docstring)."""
     path = Path(path)
+    untrusted.check_regular(path, error=RecordingError, what="recording")
     try:
         stream = open(path, "rb")  # closed by the with below
     except OSError as err:
         raise RecordingError(f"cannot open recording {path}: {err.strerror or err}") from err
     with stream:
         try:
-            reader = make_reader(stream, decoder_factories=[_Decoders()])
+            reader = make_reader(stream, validate_crcs=True, decoder_factories=[_Decoders()])
         except Exception as err:
             raise RecordingError(
                 f"{path} is not an MCAP file ({err}); expected a recording written by "
@@ -108,7 +171,7 @@ def open_recording(path: str | os.PathLike[str]) -> Iterator[McapReader]:
                 f"or is still being written; {_recover_hint(path)}"
             ) from cause
         _check_version(path, _metadata(reader))
-        yield reader
+        yield CheckedReader(reader, path)  # type: ignore[misc]
 
 
 def _metadata(reader: McapReader) -> dict[str, dict[str, str]]:
@@ -161,18 +224,33 @@ def read_info(path: str | os.PathLike[str]) -> RecordingInfo:
         path=Path(path),
         metadata=metadata,
         names=_names(metadata),
-        config=json.loads(metadata.get(s.META_CONFIG, {}).get(s.KEY_CONFIG_JSON, "{}")),
+        config=_config(path, metadata),
         attachments=attachments,
         message_counts=message_counts,
     )
 
 
+def _config(path: str | os.PathLike[str], metadata: dict[str, dict[str, str]]) -> dict[str, Any]:
+    """The run's config (metadata ``config``), JSON bounded in size and depth."""
+    raw = metadata.get(s.META_CONFIG, {}).get(s.KEY_CONFIG_JSON, "{}")
+    config = untrusted.loads(raw, f"recording {path}: metadata config", error=RecordingError)
+    if not isinstance(config, dict):
+        raise RecordingError(f"recording {path}: its config metadata is not a JSON object")
+    return config
+
+
 def _names(metadata: dict[str, dict[str, str]]) -> dict[str, tuple[str, ...]]:
     stored = metadata.get(s.META_NAMES, {})
-    return {
-        key: tuple(json.loads(stored[key])) if key in stored else default
-        for key, default in s.DEFAULT_NAMES.items()
-    }
+    out = {}
+    for key, default in s.DEFAULT_NAMES.items():
+        if key not in stored:
+            out[key] = default
+            continue
+        names = untrusted.loads(stored[key], f"metadata names.{key}", error=RecordingError)
+        if not (isinstance(names, list) and all(isinstance(n, str) for n in names)):
+            raise RecordingError(f"metadata names.{key} is not a list of strings")
+        out[key] = tuple(names)
+    return out
 
 
 def read_attachment(path: str | os.PathLike[str], name: str) -> bytes:
@@ -181,8 +259,10 @@ def read_attachment(path: str | os.PathLike[str], name: str) -> bytes:
         for attachment in reader.iter_attachments():
             if attachment.name == name:
                 return attachment.data
-        names = [a.name for a in reader.iter_attachments()]
-    raise RecordingError(f"recording {path} has no attachment {name!r}; it has {names}")
+        names = [untrusted.printable(a.name, 80) for a in reader.iter_attachments()]
+    raise RecordingError(
+        f"recording {path} has no attachment {untrusted.printable(repr(name), 80)}; it has {names}"
+    )
 
 
 def read_episode_phantom(paths: PathsLike, episode: int) -> str:

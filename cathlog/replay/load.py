@@ -116,10 +116,13 @@ def _ranges(values: list[int]) -> str:
 # --- the phantom ----------------------------------------------------------------------------
 def source_phantom(source: Source, override: str | None = None):
     """The phantom the recording ran in: its attachment (what it ran in, even if a built-in
-    phantom changed since), else the config's name or path; ``override`` (``--phantom``)
+    phantom changed since), else the config's built-in name; ``override`` (``--phantom``)
     replaces both. None for an anatomy family (``family:renal``): the env regenerates each
-    episode's anatomy from its seed."""
-    from cathlog.sim.phantom import load_phantom, parse_phantom
+    episode's anatomy from its seed. A phantom *path* in the recording's config is never
+    opened (the recording is untrusted: it could name ``/dev/zero`` or another user's file)."""
+    from cathlog import untrusted
+    from cathlog.sim.families import is_family
+    from cathlog.sim.phantom import builtin_names, load_phantom, parse_phantom
 
     if override:
         return load_phantom(override)
@@ -128,6 +131,7 @@ def source_phantom(source: Source, override: str | None = None):
         data = reader.read_attachment(source.path, name)
         origin = f"{source.path}#{name}"
         try:
+            untrusted.check_size(data, origin, limit="phantom_bytes", error=PhantomError)
             return parse_phantom(data.decode("utf-8", errors="replace"), origin)
         except PhantomError as err:
             raise ReplayError(
@@ -142,6 +146,12 @@ def source_phantom(source: Source, override: str | None = None):
         raise ReplayError(
             f"recording {source.path} has no phantom attachment and its config names none; "
             "pass --phantom NAME|PATH with the phantom it was recorded in"
+        )
+    if not (is_family(configured) or configured.removeprefix("builtin:") in builtin_names()):
+        raise ReplayError(
+            f"recording {source.path} has no phantom attachment and its config names the "
+            f"phantom file {untrusted.printable(repr(configured), 120)}; cathlog does not open "
+            "paths named inside a recording: pass --phantom PATH with that file if you trust it"
         )
     try:
         return load_phantom(configured.removeprefix("builtin:"))
