@@ -22,8 +22,11 @@ is exact because it is stored).
 Safety. The dataset is built in a hidden folder beside ``out`` (``.NAME.partial-PID``) and
 moved into place after ``finalize()``: a conversion that fails or is interrupted leaves
 nothing at ``out`` (a SIGKILL leaves the hidden folder, which the next conversion to the
-same ``out`` removes). An existing ``out`` is replaced only with ``overwrite`` and only if it
-is a LeRobot dataset; a folder holding recordings is never replaced.
+same ``out`` removes). An existing ``out`` is replaced only with ``overwrite`` and only if
+everything in it is what a conversion wrote: the files ``meta/cathlog.json`` lists (every
+dataset cathlog writes lists its own files there), or, for a dataset without that list, files
+of LeRobot's exact layout beside a LeRobot ``meta/info.json``. Any other file (a user's notes,
+a recording) makes ``--overwrite`` refuse, listing them; nothing is deleted.
 
 Provenance. ``meta/cathlog.json`` (LeRobot's ``info.json`` drops keys it does not know when
 it is rewritten) holds the convert config, per source file its name, SHA-256, size,
@@ -155,12 +158,58 @@ def _check_out(out: Path, overwrite: bool, files: list[Path]) -> None:
             f"dataset folder {out} already exists; pass --overwrite to replace it, or choose "
             "another --out"
         )
-    is_dataset = (out / "meta" / "info.json").is_file()
-    if any(out.rglob("*.mcap")) or (not is_dataset and any(out.iterdir())):
+    check_replaceable(out)
+
+
+# LeRobot v3's own files (lerobot.datasets.utils: INFO_PATH, STATS_PATH, DEFAULT_*_PATH)
+_LEROBOT_LAYOUT = re.compile(
+    r"meta/(info|stats)\.json|meta/tasks\.parquet|README\.md"
+    r"|meta/episodes/chunk-\d{3,}/file-\d{3,}\.parquet"
+    r"|data/chunk-\d{3,}/file-\d{3,}\.parquet"
+    r"|videos/[^/]+/chunk-\d{3,}/file-\d{3,}\.mp4"
+    r"|images/[^/]+/episode-\d{6,}/frame-\d{6,}\.png"
+)
+
+
+def _files(folder: Path) -> list[str]:
+    """Every file and link under ``folder`` (links not followed), as sorted relative paths."""
+    found = []
+    for top, dirs, names in os.walk(folder, followlinks=False):
+        base = Path(top).relative_to(folder)
+        links = [d for d in dirs if (Path(top) / d).is_symlink()]
+        found += [(base / n).as_posix() for n in [*names, *links]]
+    return sorted(found)
+
+
+def check_replaceable(out: Path) -> None:
+    """A :class:`DatasetError` listing the files in ``out`` that no conversion wrote (module
+    docstring): ``--overwrite`` deletes only what cathlog (or LeRobot) wrote."""
+    from cathlog import untrusted
+
+    present = _files(out)
+    marker = out / CATHLOG_META
+    doc = untrusted.trusted_marker(marker) if marker.exists() else None
+    listed = doc.get("files") if doc and doc.get("format") == CATHLOG_FORMAT else None
+    if isinstance(listed, list) and all(isinstance(f, str) for f in listed):
+        foreign = sorted(set(present) - set(listed))
+        what = f"files {CATHLOG_META} does not list"
+    else:
+        info = untrusted.trusted_marker(out / "meta" / "info.json")
+        lerobot = info is not None and "codebase_version" in info
+        allowed = {CATHLOG_META, CONFIG_FILE} if lerobot else set()
+        foreign = [f for f in present if f not in allowed and not _is_lerobot(f, lerobot)]
+        what = "files that are not LeRobot's" if lerobot else "files, and is not a LeRobot dataset"
+    if foreign:
+        shown = ", ".join(untrusted.printable(f, 80) for f in foreign[:10])
+        more = f" and {len(foreign) - 10} more" if len(foreign) > 10 else ""
         raise DatasetError(
-            f"--out {out} exists and is not a LeRobot dataset (or holds .mcap recordings); "
-            "--overwrite replaces only datasets: choose another --out"
+            f"--out {out} exists and holds {what} ({shown}{more}); --overwrite deletes only "
+            "what a conversion wrote: move those files away, or choose another --out"
         )
+
+
+def _is_lerobot(path: str, lerobot: bool) -> bool:
+    return lerobot and _LEROBOT_LAYOUT.fullmatch(path) is not None
 
 
 class _Staging:
@@ -187,6 +236,7 @@ class _Staging:
         if self.out.exists():
             if not overwrite:  # appeared while converting
                 raise DatasetError(f"dataset folder {self.out} appeared while converting")
+            check_replaceable(self.out)  # again: files may have been added while converting
             os.rename(self.out, self.dir / "replaced")
         os.rename(self.root, self.out)
         shutil.rmtree(self.dir, ignore_errors=True)
@@ -381,6 +431,8 @@ def _write_meta(root: Path, config: ConvertConfig, sources, per_source, counts) 
         "source_policies": policies,
         "sources": per_source,
         "episodes": counts.episodes,
+        # every file of the dataset: what a later --overwrite may delete (module docstring)
+        "files": sorted({*_files(root), CATHLOG_META, CONFIG_FILE}),
     }
     path = root / CATHLOG_META
     path.write_text(json.dumps(doc, indent=1, sort_keys=True, default=str) + "\n")
