@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from cathlog import untrusted
 from cathlog.errors import ConfigError, ExperimentError
 from cathlog.experiment.config import (
     ExperimentConfig,
@@ -305,11 +306,11 @@ def read_plan(root: Path) -> tuple[Plan, str]:
     the file was edited, or written by a cathlog that hashed otherwise)."""
     path = root / PLAN_FILE
     try:
-        data = json.loads(path.read_text())
+        data = untrusted.read_json_object(path, error=ExperimentError, what="study plan")
         if data.get("format") != FORMAT:
             raise ValueError(f"format {data.get('format')!r}, expected {FORMAT!r}")
         return Plan.from_dict(data), str(data.get("hash", ""))
-    except (OSError, ValueError, KeyError, TypeError) as err:
+    except (ExperimentError, ValueError, KeyError, TypeError, AttributeError) as err:
         raise ExperimentError(
             f"{path}: not a readable study plan ({err}); choose another --out, or delete the "
             "folder if it is a study you no longer need"

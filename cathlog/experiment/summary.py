@@ -24,6 +24,7 @@ from cathlog.experiment.config import ExperimentConfig
 from cathlog.experiment.plan import write_json_atomic
 from cathlog.experiment.runner import REPORT, STUDY_ENTRIES, VIEWS, ExperimentResult, folder_bytes
 from cathlog.experiment.tasks import MARKER, is_done
+from cathlog.untrusted import trusted_marker
 
 REPORT_MARKER = "experiment-report.json"
 RESULTS_FILE = "results.md"  # the results table as printed
@@ -35,6 +36,18 @@ def _inputs_digest(root: Path, runs: list[str], plan_hash: str, extra: dict) -> 
     for run in sorted(runs):
         digest.update(run.encode() + b"\0" + (root / run / MARKER).read_bytes())
     return digest.hexdigest()
+
+
+def _report_marker(path: Path) -> dict:
+    """The report marker, or {} when it is corrupt, forged or of the wrong shape (the report
+    is then redone: a marker is never trusted beyond what it can prove)."""
+    doc = trusted_marker(path) or {}
+    files, rrd = doc.get("files", []), doc.get("rrd", [])
+    if not (isinstance(files, list) and isinstance(rrd, list)):
+        return {"files": []}
+    if not all(isinstance(p, str) for p in [doc.get("report", ""), *files, *rrd]):
+        return {"files": []}
+    return {"files": [], **doc}
 
 
 def _results_table(study) -> str:
@@ -106,13 +119,8 @@ def write_outputs(result: ExperimentResult, config: ExperimentConfig, say) -> No
         root, finished, plan.hash, {"views": config.views, "report": config.report}
     )
     marker = folder / REPORT_MARKER
-    try:
-        previous = json.loads(marker.read_text())
-    except (OSError, ValueError):
-        previous = {}
-    if previous.get("digest") == digest and all(
-        (root / p).exists() for p in previous.get("files", [])
-    ):
+    previous = _report_marker(marker)
+    if previous.get("digest") == digest and all((root / p).exists() for p in previous["files"]):
         say("report and views up to date (the same finished runs)")
         result.report = root / previous["report"] if previous.get("report") else None
         result.rrd = [root / p for p in previous.get("rrd", [])]

@@ -18,7 +18,6 @@ report reads only marked folders.
 from __future__ import annotations
 
 import contextlib
-import json
 import os
 import shutil
 import socket
@@ -32,6 +31,7 @@ from typing import Any
 
 from cathlog.errors import ExperimentError
 from cathlog.experiment.plan import PLAN_FILE, Task, write_json_atomic
+from cathlog.untrusted import trusted_marker
 
 MARKER = "experiment-task.json"
 LOGS = "logs"
@@ -63,19 +63,25 @@ def log_path(root: Path, task: Task, attempt: int) -> Path:
 
 
 def is_done(root: Path, task: Task, plan_hash: str) -> bool:
-    """The task's folder holds its marker for this plan and every output of its kind."""
+    """The task's folder holds its marker for this plan and every output of its kind; the
+    marker and the JSON outputs (``summary.json``, ...) must read as JSON objects. A marker or
+    summary that is corrupt, too large or not a regular file proves nothing: the task is redone
+    (:func:`cathlog.untrusted.trusted_marker`)."""
     folder = root / task.id
-    try:
-        marker = json.loads((folder / MARKER).read_text())
-    except (OSError, ValueError):
+    marker = trusted_marker(folder / MARKER)
+    if marker is None or marker.get("task") != task.id or marker.get("plan") != plan_hash:
         return False
-    if marker.get("task") != task.id or marker.get("plan") != plan_hash:
-        return False
-    return all((folder / name).exists() for name in OUTPUTS[task.kind])
+    for name in OUTPUTS[task.kind]:
+        path = folder / name
+        if not path.exists():
+            return False
+        if path.suffix == ".json" and trusted_marker(path) is None:
+            return False
+    return True
 
 
 def read_marker(root: Path, task: Task) -> dict[str, Any]:
-    return json.loads((root / task.id / MARKER).read_text())
+    return trusted_marker(root / task.id / MARKER) or {}
 
 
 def clear(folder: Path, root: Path) -> None:
@@ -91,10 +97,7 @@ def clear(folder: Path, root: Path) -> None:
 def check_reachable(root: Path, plan_hash: str) -> None:
     """This process sees the study folder and its plan (a cluster node without the shared
     folder, or with another study at that path, is refused before it writes anything)."""
-    try:
-        found = json.loads((root / PLAN_FILE).read_text()).get("hash")
-    except (OSError, ValueError):
-        found = None
+    found = (trusted_marker(root / PLAN_FILE) or {}).get("hash")
     if found != plan_hash:
         what = "no plan" if found is None else "another study's plan"
         raise ExperimentError(
