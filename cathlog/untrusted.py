@@ -229,6 +229,27 @@ def check_size(
         raise over_limit(error, origin, field, f"{n} bytes", limit)
 
 
+class ClampedReads:
+    """A binary file whose ``read(n)`` never asks for more than the bytes left in it.
+
+    Readers of length-prefixed formats (the mcap library) call ``read(length)`` with a length
+    read from the file; Python's buffered ``read(n)`` allocates ``n`` bytes before reading, so
+    one damaged length allocates gigabytes. Clamping ``n`` to the file's size bounds memory by
+    the file. Everything else is the wrapped file's."""
+
+    def __init__(self, stream: Any):
+        self._stream = stream
+        self._size = os.fstat(stream.fileno()).st_size
+
+    def read(self, n: int | None = -1) -> bytes:
+        if n is None or n < 0:
+            return self._stream.read()
+        return self._stream.read(min(n, max(0, self._size - self._stream.tell())))
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._stream, name)
+
+
 # --- JSON ----------------------------------------------------------------------------------
 _BRACKET = np.zeros(256, np.int8)
 _BRACKET[[ord("["), ord("{")]] = 1

@@ -116,8 +116,19 @@ class CheckedReader:
         except Exception as err:  # as above
             raise self._damaged(err) from None
 
-    def _damaged(self, err: Exception) -> DamagedChunkError:
-        where = "a chunk"
+    def iter_metadata(self) -> Iterator[Any]:
+        try:
+            yield from self._reader.iter_metadata()
+        except Exception as err:  # as above
+            raise self._damaged(err, "its metadata") from None
+
+    def iter_attachments(self) -> Iterator[Any]:
+        try:
+            yield from self._reader.iter_attachments()
+        except Exception as err:  # as above
+            raise self._damaged(err, "an attachment") from None
+
+    def _damaged(self, err: Exception, where: str = "a chunk") -> DamagedChunkError:
         if isinstance(err, CRCValidationError):
             where = chunk_range(self._reader, err.record) or where
         return DamagedChunkError(
@@ -152,7 +163,10 @@ def open_recording(path: str | os.PathLike[str]) -> Iterator[McapReader]:
         raise RecordingError(f"cannot open recording {path}: {err.strerror or err}") from err
     with stream:
         try:
-            reader = make_reader(stream, validate_crcs=True, decoder_factories=[_Decoders()])
+            # reads clamped to the file: a damaged length cannot allocate gigabytes
+            reader = make_reader(
+                untrusted.ClampedReads(stream), validate_crcs=True, decoder_factories=[_Decoders()]
+            )
         except Exception as err:
             raise RecordingError(
                 f"{path} is not an MCAP file ({err}); expected a recording written by "
@@ -170,8 +184,9 @@ def open_recording(path: str | os.PathLike[str]) -> Iterator[McapReader]:
                 f"recording {path} has no valid summary: it was cut off (a crash, a full disk) "
                 f"or is still being written; {_recover_hint(path)}"
             ) from cause
-        _check_version(path, _metadata(reader))
-        yield CheckedReader(reader, path)  # type: ignore[misc]
+        checked = CheckedReader(reader, path)
+        _check_version(path, _metadata(checked))  # type: ignore[arg-type]
+        yield checked  # type: ignore[misc]
 
 
 def _metadata(reader: McapReader) -> dict[str, dict[str, str]]:

@@ -25,6 +25,7 @@ from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
 
+from cathlog import untrusted
 from cathlog.errors import RecordingError
 from cathlog.record import schema as s
 
@@ -76,7 +77,9 @@ def _records(
     """Every readable record; a chunk whose CRC or data fails is skipped (and put in
     ``damaged``); at the cut, the reason is put in ``cut`` and it stops."""
     try:
-        for record in StreamReader(stream, emit_chunks=True, record_size_limit=1 << 32).records:
+        # reads clamped to the file: a damaged length cannot allocate gigabytes
+        source = untrusted.ClampedReads(stream)
+        for record in StreamReader(source, emit_chunks=True, record_size_limit=1 << 32).records:
             if not isinstance(record, Chunk):
                 yield record
                 continue

@@ -10,12 +10,13 @@ CAMERA = {"width_px": 960, "height_px": 720, "mm_per_px": 0.1163, "center_mm": [
 
 
 def y_phantom() -> dict[str, Any]:
-    """A valid two-branch phantom (a trunk and two children), as a JSON document."""
+    """A valid two-branch phantom (a trunk and two children), as a JSON document (a new one
+    every call: tests mutate it)."""
     return {
         "format": "cathlog.phantom/1",
         "name": "crafted-y",
         "units": "mm",
-        "camera": dict(CAMERA),
+        "camera": copy.deepcopy(CAMERA),
         "vessels": [
             {"id": "trunk", "parent": None, "centerline": [[0, -30, 0], [0, 0, 0]], "radius": 3},
             {"id": "left", "parent": "trunk", "centerline": [[0, 0, 0], [-15, 20, 0]], "radius": 2},
