@@ -44,7 +44,7 @@ class Limits:
     ``--limit NAME=VALUE``. Defaults admit every file cathlog writes with room to spare."""
 
     # --- files -------------------------------------------------------------------------------
-    phantom_bytes: int = 4_000_000  # a phantom file or attachment (a 2,000-vessel chain: 270 kB)
+    phantom_bytes: int = 4_000_000  # a phantom file or attachment (a 2,000-vessel chain: 0.2 MB)
     json_bytes: int = 16_000_000  # other JSON: recording config, checkpoint members, markers
     json_depth: int = 64  # nesting of [ and { in any JSON (cathlog's files: under 10)
     checkpoint_bytes: int = 2_000_000_000  # a checkpoint .zip on disk
@@ -53,7 +53,7 @@ class Limits:
     vessels: int = 10_000  # vessels in one phantom
     points: int = 10_000  # centerline points of one vessel
     phantom_points: int = 200_000  # centerline points of all vessels together
-    centerline_mm: float = 100_000.0  # total centerline length (mm); the tables cost 28 B/0.25 mm
+    centerline_mm: float = 20_000.0  # all centerlines together (mm); tables cost 56 B per 0.25 mm
     camera_px: int = 4096  # camera width and height (px), each
     mm_per_px_min: float = 1e-3  # camera scale (mm/px), smallest
     mm_per_px_max: float = 10.0  # camera scale (mm/px), largest

@@ -102,12 +102,14 @@ def _is_cut_off(path: Path) -> bool:
     """An MCAP file whose summary cannot be read (what ``cathlog recover`` is for)."""
     from mcap.reader import make_reader
 
+    from cathlog import untrusted
+
     try:
         with open(path, "rb") as f:
             if f.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
                 return False
             f.seek(0)
-            return make_reader(f).get_summary() is None
+            return make_reader(untrusted.ClampedReads(f)).get_summary() is None
     except Exception:  # the mcap library raises several kinds at a cut
         return True
 

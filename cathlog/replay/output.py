@@ -27,6 +27,7 @@ from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
 from mcap_protobuf.schema import register_schema
 
+from cathlog import untrusted
 from cathlog.errors import ReplayError
 from cathlog.record import reader
 from cathlog.record import schema as s
@@ -92,7 +93,11 @@ class ReplayWriter:
         self._copied: dict[int, int] = {}  # source channel id -> channel id here
         self._copied_schemas: dict[int, int] = {}
         self._source_stream = open(source.path, "rb")  # read-only; closed in close()
-        self._source = make_reader(self._source_stream)
+        # the source is untrusted: CRCs checked, reads clamped (cathlog.record.reader)
+        self._source = reader.CheckedReader(
+            make_reader(untrusted.ClampedReads(self._source_stream), validate_crcs=True),
+            source.path,
+        )
         self._closed = False
         self._write_metadata(mode, config, list(episodes))
 
