@@ -14,7 +14,6 @@ fall back to their config's policy and the ``cathlog`` record's seed.
 from __future__ import annotations
 
 import hashlib
-import json
 import os
 import re
 from collections.abc import Iterable
@@ -147,12 +146,15 @@ def _px_scale(info: reader.RecordingInfo) -> tuple[float, float]:
     name = info.metadata.get(s.META_RECORDING, {}).get(s.KEY_PHANTOM_FILE, "")
     if name and name in info.attachments:
         try:
-            doc = json.loads(reader.read_attachment(info.path, name))
+            from cathlog import untrusted
+
+            raw = reader.read_attachment(info.path, name)  # untrusted: size and depth bounded
+            doc = untrusted.loads(raw, name, error=RecordingError, limit="phantom_bytes")
             mm_per_px = float(doc["camera"]["mm_per_px"])
             width = env.get("camera", {}).get("width_px")
             if width:
                 mm_per_px *= float(doc["camera"]["width_px"]) / float(width)
-        except (ValueError, KeyError, TypeError):
+        except (RecordingError, ValueError, KeyError, TypeError):
             pass
     catheter = env.get("catheter", {})
     length = float(catheter.get("bend_length_mm", 12.0))

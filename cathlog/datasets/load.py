@@ -21,7 +21,6 @@ exactly that selection and refuses a dataset that has none.
 
 from __future__ import annotations
 
-import json
 import os
 from collections.abc import Sequence
 from pathlib import Path
@@ -98,10 +97,9 @@ def _cathlog_meta(root: Path) -> dict[str, Any]:
             f"{root} is a LeRobot dataset but not one cathlog converted (no {CATHLOG_META}); "
             "expected the output of `cathlog convert`"
         )
-    try:
-        doc = json.loads(path.read_text())
-    except ValueError as err:
-        raise DatasetError(f"{path} is not valid JSON ({err}); convert the dataset again") from err
+    from cathlog import untrusted
+
+    doc = untrusted.read_json_object(path, error=DatasetError, what="dataset metadata")
     if doc.get("format") != CATHLOG_FORMAT:
         raise DatasetError(
             f"{path} has format {doc.get('format')!r}; this cathlog reads {CATHLOG_FORMAT!r}: "

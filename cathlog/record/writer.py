@@ -198,16 +198,16 @@ class Recorder:
     def _read_phantom(self, phantom: str | os.PathLike[str] | None) -> tuple[str, bytes, dict]:
         if phantom is None:
             return ("", b"", {})
+        from cathlog import untrusted
+
         path = Path(phantom)
+        # bounded like any phantom (a 200 MB file would be copied into every recording)
+        data = untrusted.read_bytes(
+            path, limit="phantom_bytes", error=RecordingError, what="phantom file to attach"
+        )
         try:
-            data = path.read_bytes()
-        except OSError as err:
-            raise RecordingError(
-                f"cannot read phantom file {path} to attach it: {err.strerror or err}"
-            ) from err
-        try:
-            doc = json.loads(data)
-        except ValueError:
+            doc = untrusted.loads(data, path, error=RecordingError, limit="phantom_bytes")
+        except RecordingError:
             doc = {}
         return (path.name, data, doc if isinstance(doc, dict) else {})
 
