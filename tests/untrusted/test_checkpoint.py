@@ -87,6 +87,36 @@ def test_a_plain_env_entry_never_imports_the_module_it_names(run, tmp_path):
     assert (outcome, imported) == ("loaded", "False") and "Beautiful" not in out
 
 
+def test_cathlog_sim_with_the_attack_checkpoint_never_prints_the_zen_of_python(run, tmp_path):
+    """The issue's reproduction: ``cathlog sim --policy FILE.zip`` imported ``this``."""
+    ckpt, phantom = run
+    attack = _rewrite(
+        ckpt, tmp_path / "attack.zip", data=lambda d: d.update(env="this:CartPole-v1")
+    )
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "cathlog.cli",
+            "sim",
+            "--policy",
+            str(attack),
+            "--episodes",
+            "1",
+            "--phantom",
+            str(phantom),
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert "Beautiful is better than ugly" not in done.stdout + done.stderr
+    assert done.returncode == 0, done.stderr[-2000:]
+    first = done.stdout.strip().splitlines()[0]  # one JSON line per episode, then a summary
+    assert json.loads(first)["episode"] == 0 and "crafted-y" in done.stdout
+
+
 @pytest.mark.parametrize(
     "edit, message",
     [
