@@ -12,6 +12,7 @@ import importlib
 import sys
 
 from cathlog.errors import CathlogError
+from cathlog.untrusted import Limits, add_limit_argument, printable, using
 
 # verb -> one-line help; the verb's module is cathlog.commands.<verb>. The help lives here so
 # that `cathlog --help` imports no verb module (LeRobot and torch cost seconds to import).
@@ -51,6 +52,7 @@ def build_parser(argv: list[str]) -> argparse.ArgumentParser:
         verb_parser.set_defaults(_module=module_of(verb))
         if verb == chosen:
             importlib.import_module(module_of(verb)).add_arguments(verb_parser)
+            add_limit_argument(verb_parser)
     return parser
 
 
@@ -62,9 +64,11 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        return int(importlib.import_module(args._module).main(args) or 0)
+        with using(Limits().with_flags(args.limit)):  # --limit: for this verb only
+            return int(importlib.import_module(args._module).main(args) or 0)
     except CathlogError as err:
-        print(f"cathlog {args.verb}: error: {err}", file=sys.stderr)
+        # messages quote names from untrusted files: control characters are escaped
+        print(f"cathlog {args.verb}: error: {printable(err, 4000, newlines=True)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"cathlog {args.verb}: interrupted", file=sys.stderr)

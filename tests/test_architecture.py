@@ -14,7 +14,7 @@ import pytest
 import cathlog
 
 ROOT = Path(cathlog.__file__).parent
-BASE = {"errors", "constants", "progress", "fileio"}  # anyone may import these
+BASE = {"errors", "constants", "progress", "fileio", "untrusted"}  # anyone may import these
 
 # package -> the cathlog packages it may import (besides BASE and itself), lowest layer first
 MAY_IMPORT: dict[str, set[str]] = {
@@ -22,6 +22,7 @@ MAY_IMPORT: dict[str, set[str]] = {
     "constants": set(),
     "progress": set(),
     "fileio": set(),
+    "untrusted": set(),
     "vision": set(),
     "sim": {"vision"},  # the env's observation is perceived from the rendered frame
     "control": {"sim", "vision"},

@@ -30,6 +30,7 @@ from cathlog.sim.catheter import CatheterConfig, find_ostia
 from cathlog.sim.families import FAMILIES
 from cathlog.sim.phantom import builtin_names
 from cathlog.sim.phantom_view import describe_phantom, draw_phantom, inspect_phantom
+from cathlog.untrusted import printable
 
 
 @dataclass(frozen=True)
@@ -101,7 +102,7 @@ def run_show(args: argparse.Namespace) -> int:
     phantom = load_phantom(config.phantom)
     view = inspect_phantom(phantom)
     for line in describe_phantom(view):
-        print(line)
+        print(printable(line, 1000))  # vessel ids and names come from the file
     out = Path(config.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     if not cv2.imwrite(str(out), draw_phantom(view)):

@@ -9,7 +9,6 @@ file, in log-time order, and paired step by step.
 
 from __future__ import annotations
 
-import json
 import os
 from collections.abc import Iterable, Iterator
 from contextlib import closing
@@ -19,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from cathlog import untrusted
 from cathlog.constants import SOURCE_EXPERT, SOURCE_FUZZY
 from cathlog.errors import RecordingError
 from cathlog.fileio import sha256_file
@@ -97,7 +97,7 @@ def _is_cut_off(path: Path) -> bool:
             if f.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
                 return False
             f.seek(0)
-            return make_reader(f).get_summary() is None
+            return make_reader(untrusted.ClampedReads(f)).get_summary() is None
     except Exception:  # the mcap library raises several kinds at a cut
         return True
 
@@ -134,9 +134,13 @@ def phantom_attachment(source: Source) -> bytes:
 
 def phantom_target(phantom: bytes) -> str:
     """The target vessel a phantom file names ("" when it names none)."""
+
     try:
-        return str(json.loads(phantom).get("target", {}).get("vessel", "")) if phantom else ""
-    except (ValueError, AttributeError):
+        origin = "phantom attachment"
+        limit = "phantom_bytes"
+        doc = untrusted.loads(phantom, origin, error=RecordingError, limit=limit) if phantom else {}
+        return str(doc.get("target", {}).get("vessel", ""))
+    except (RecordingError, AttributeError):  # untrusted bytes: no target is "" (as none)
         return ""
 
 
