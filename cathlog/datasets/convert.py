@@ -48,6 +48,7 @@ from typing import Any
 import numpy as np
 
 from cathlog import constants as K
+from cathlog import testpoint
 from cathlog.datasets import features as F
 from cathlog.datasets.source import (
     EXPERT_SOURCES,
@@ -318,6 +319,7 @@ def _write_episode(ds, episode, keep, names, task, frames, shape, src, counts) -
         for k in keep:
             ds.add_frame(rows.pop(k))
     ds.save_episode()
+    testpoint.reached("convert.episode-saved")  # a test interrupts a conversion here
     counts.frames += len(keep)
     counts.interventions += sum(episode.steps[k].is_intervention for k in keep)
     counts.successes += int(episode.summary.success)

@@ -17,6 +17,7 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
 from cathlog import constants as K
+from cathlog import testpoint
 from cathlog.train.gail import GailTrainer
 from cathlog.train.schedule import HybridSchedule, TrainClock
 
@@ -68,6 +69,7 @@ class EpisodeLog(BaseCallback):
         if self.gail is not None:
             row.update(self.gail.drain())
         self.rows.append(row)
+        testpoint.reached("train.episode-ended")  # a test kills a training run here
         self._interventions, self._env_return = 0, 0.0
         self.clock.episode = t + 1
         if self.bar is not None:

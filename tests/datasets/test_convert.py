@@ -8,7 +8,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +27,7 @@ from cathlog.datasets import (
 from cathlog.errors import ConfigError, DatasetError
 from cathlog.record import schema as s
 from tests.datasets.conftest import DATA, Ep, make_recording
+from tests.testpoints import Hold
 
 torch.set_num_threads(1)
 ROOT = Path(__file__).resolve().parents[2]
@@ -232,26 +232,21 @@ def test_loading_what_is_not_a_cathlog_dataset(tmp_path, recording):
         dataset_info(out)
 
 
-def _wait_for(predicate, timeout_s: float = 60.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not predicate():
-        assert time.monotonic() < deadline, "the conversion never got going"
-        time.sleep(0.05)
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT])
 def test_interrupted_conversion_leaves_no_dataset(tmp_path, sig):
     rec = make_recording(tmp_path / "long.mcap", tuple(Ep(length=8) for _ in range(60)))
     out = tmp_path / "ds"
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "HF_HUB_OFFLINE": "1"}
+    # the conversion stops after LeRobot has saved its first episode into the staging folder
+    hold = Hold(tmp_path, "convert.episode-saved")
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "HF_HUB_OFFLINE": "1", **hold.env}
     proc = subprocess.Popen(
         [sys.executable, "-m", "cathlog.cli", "convert", str(rec), "--out", str(out),
          "--images", "image", "--quiet"],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
     )  # fmt: skip
-    # kill it once LeRobot has written an episode's data into the staging folder
-    _wait_for(lambda: any(p.glob("dataset/data/*/*.parquet") for p in _leftovers(out)))
+    hold.wait(alive=lambda: proc.poll() is None)
+    assert _leftovers(out) and not out.exists()
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode != 0

@@ -7,6 +7,7 @@ import signal
 import time
 from pathlib import Path
 
+from cathlog import testpoint
 from cathlog.errors import ConfigError
 from cathlog.experiment.tasks import TaskCall, execute_task
 
@@ -38,10 +39,19 @@ def die_always(payload):
     time.sleep(10)
 
 
-def slow_evals(call: TaskCall):
-    """Evaluations wait 60 s first, so an interrupt finds one in flight."""
+def held_evals(call: TaskCall):
+    """Evaluations stop at test point ``experiment.eval-started`` (the test holds them there,
+    see tests/testpoints.py), so an interrupt finds one in flight."""
     if call.task["kind"] == "eval":
-        time.sleep(60)
+        testpoint.reached("experiment.eval-started")
+    return execute_task(call)
+
+
+def held_first_training(call: TaskCall):
+    """The first attempt of a training run stops at test point ``train.episode-ended`` (the
+    test kills it there); the retry runs through."""
+    if call.task["kind"] != "train" or call.attempt != 1:
+        os.environ.pop(testpoint.ENV, None)
     return execute_task(call)
 
 

@@ -7,7 +7,6 @@ import os
 import shutil
 import signal
 import threading
-import time
 from pathlib import Path
 
 import pandas as pd
@@ -18,6 +17,7 @@ from cathlog.experiment import is_done, read_plan
 from cathlog.record.reader import read_episodes, read_info, read_steps
 from tests.experiment import standins
 from tests.experiment.conftest import run, tiny
+from tests.testpoints import Hold
 
 
 def steps(path: Path) -> pd.DataFrame:
@@ -110,26 +110,22 @@ def test_a_finished_study_is_skipped_and_a_lost_run_redone_the_same(tiny_study, 
     assert (root / "report" / "report.html").stat().st_mtime_ns > report_written
 
 
-def test_ctrl_c_keeps_finished_runs_and_a_rerun_resumes(tmp_path):
+def test_ctrl_c_keeps_finished_runs_and_a_rerun_resumes(tmp_path, monkeypatch):
     root = tmp_path / "study"
     config = tiny(root, workers=1, eval_phantoms=("renal",), report=False)
     train = root / "train" / "renal" / "sac" / "seed0"
     evaluation = root / "eval" / "renal" / "sac" / "seed0" / "renal"
 
+    hold = Hold(tmp_path, "experiment.eval-started")
+    monkeypatch.setenv(*next(iter(hold.env.items())))  # the spawned workers inherit it
+
     def interrupt_once_evaluating():
-        deadline = time.monotonic() + 240
-        while time.monotonic() < deadline:
-            status = root / "status.json"
-            if (train / "experiment-task.json").exists() and status.exists():
-                states = json.loads(status.read_text())["tasks"]
-                if states["eval/renal/sac/seed0/renal"]["state"] == "running":
-                    os.kill(os.getpid(), signal.SIGINT)
-                    return
-            time.sleep(0.05)
+        hold.wait()  # the worker is inside the evaluation, held there
+        os.kill(os.getpid(), signal.SIGINT)
 
     threading.Thread(target=interrupt_once_evaluating, daemon=True).start()
     with pytest.raises(KeyboardInterrupt):
-        run(config, task_fn=standins.slow_evals)
+        run(config, task_fn=standins.held_evals)
     status = json.loads((root / "status.json").read_text())
     assert status["tasks"]["train/renal/sac/seed0"]["state"] == "done"
     assert status["tasks"]["eval/renal/sac/seed0/renal"]["state"] == "waiting"
@@ -142,31 +138,24 @@ def test_ctrl_c_keeps_finished_runs_and_a_rerun_resumes(tmp_path):
 
 
 @pytest.mark.slow
-def test_a_worker_killed_mid_run_is_retried_from_scratch(tiny_study, tmp_path):
+def test_a_worker_killed_mid_run_is_retried_from_scratch(tiny_study, tmp_path, monkeypatch):
     root = tmp_path / "study"
     config = tiny(root, workers=1, eval_episodes=0, retries=1, report=False)
     folder = root / "train" / "renal" / "sac" / "seed0"
     killed: dict[str, object] = {}
+    hold = Hold(tmp_path, "train.episode-ended")
+    monkeypatch.setenv(*next(iter(hold.env.items())))  # the spawned workers inherit it
 
     def kill_it_while_training():
-        deadline = time.monotonic() + 240
-        while time.monotonic() < deadline:
-            try:
-                status = json.loads((root / "status.json").read_text())
-            except (OSError, ValueError):
-                status = {}
-            task = status.get("tasks", {}).get("train/renal/sac/seed0", {})
-            if "worker" in task and (folder / "train.mcap").exists():
-                killed["unfinished"] = not (folder / "experiment-task.json").exists()
-                killed["pid"] = int(task["worker"].split()[1])
-                os.kill(killed["pid"], signal.SIGKILL)
-                return
-            time.sleep(0.02)
+        hold.wait()  # the worker has trained one episode and is held there
+        killed["unfinished"] = not (folder / "experiment-task.json").exists()
+        killed["pid"] = hold.pid
+        os.kill(hold.pid, signal.SIGKILL)
 
     watcher = threading.Thread(target=kill_it_while_training, daemon=True)
     watcher.start()
-    ran = run(config)
-    watcher.join(1)
+    ran = run(config, task_fn=standins.held_first_training)
+    watcher.join(60)
     assert killed.get("unfinished") is True, killed
     assert ran.result.ok and ran.result.retried == {"train/renal/sac/seed0": 2}
     assert "killed by SIGKILL during attempt 1; redone from scratch" in ran.progress
