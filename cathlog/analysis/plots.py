@@ -24,6 +24,7 @@ matplotlib.use("Agg")  # files only, never a window
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from cathlog.analysis import stats as st
 from cathlog.analysis.metrics import METRICS, counted_errors, trailing_success
@@ -199,6 +200,9 @@ def metric_boxplots(study: Study, block: Block) -> Figure:
     return fig
 
 
+CENSORED_LABEL = "censored: never converged (at least)"
+
+
 def kpi_comparison(study: Study, block: Block) -> Figure:
     """Fig. 4a: each KPI divided by its largest value across the algorithms, with CIs."""
     metrics = ["flanked_success_rate", "success_rate", "avg_steps", "avg_time_s", "avg_error_px"]
@@ -217,6 +221,7 @@ def kpi_comparison(study: Study, block: Block) -> Figure:
     fig, ax = plt.subplots(figsize=(max(8.0, 1.5 * len(metrics) + 2), 4.8))
     width = 0.8 / len(algorithms)
     x = np.arange(len(metrics))
+    censored_any = False
     for i, algorithm in enumerate(algorithms):
         values, lows, highs = [], [], []
         for metric in metrics:
@@ -228,9 +233,28 @@ def kpi_comparison(study: Study, block: Block) -> Figure:
             values.append(v)
             lows.append(v - lo / scale if np.isfinite(lo) else 0.0)
             highs.append(hi / scale - v if np.isfinite(hi) else 0.0)
+        at = x + (i - (len(algorithms) - 1) / 2) * width
+        # a run that never converged counts at its episode count (censored): the mean is then
+        # only a lower bound, drawn hollow with a marker instead of as a measured bar
+        censored = (
+            CONVERGENCE in metrics
+            and rows.loc[algorithm, "converged_runs"] < rows.loc[algorithm, "runs"]
+        )
+        filled = list(values)
+        if censored:
+            censored_any = True
+            k = metrics.index(CONVERGENCE)
+            filled[k] = math.nan
+            lows[k] = highs[k] = 0.0
+            bound = values[k]
+            if rows.loc[algorithm, "converged_runs"] > 0:  # some converged: a hollow bar
+                ax.bar(
+                    at[k], bound, width, fill=False, hatch="//", edgecolor=palette[algorithm], lw=1
+                )
+            ax.plot(at[k], bound, "^", ms=7, mfc="none", mec=palette[algorithm], mew=1.5, zorder=3)
         ax.bar(
-            x + (i - (len(algorithms) - 1) / 2) * width,
-            np.nan_to_num(values),
+            at,
+            np.nan_to_num(filled),
             width,
             yerr=[np.nan_to_num(lows), np.nan_to_num(highs)],
             label=algorithm,
@@ -239,6 +263,8 @@ def kpi_comparison(study: Study, block: Block) -> Figure:
             capsize=2,
             error_kw={"elinewidth": 0.8},
         )
+    if censored_any:
+        ax.plot([], [], "^", ms=7, mfc="none", mec="0.3", mew=1.5, ls="none", label=CENSORED_LABEL)
     ax.set_xticks(x, [_label(m).replace(" (", "\n(", 1) for m in metrics], fontsize=8)
     ax.set_ylabel("value / largest value across algorithms")
     ax.set_ylim(0, 1.25)
@@ -250,7 +276,9 @@ def kpi_comparison(study: Study, block: Block) -> Figure:
         fig,
         f"Bars: the {study.config.aggregate} across seeds, divided by the largest across "
         "algorithms; whiskers: 95% stratified bootstrap CI; ↑ higher is better, ↓ lower is "
-        "better. A missing bar: not computable (e.g. no success).",
+        "better. A missing bar: not computable (e.g. no success). Hollow triangle: runs that "
+        "never converged count at their episode count (censored), so the value is a lower bound "
+        "(hatched when some runs converged, the marker alone when none did).",
     )
     return fig
 
@@ -282,6 +310,7 @@ def _curves(study: Study, block: Block, values, ylabel: str, title: str, caption
         if np.isfinite(lo).any():
             ax.fill_between(episodes, lo, hi, color=palette[algorithm], alpha=0.18, lw=0)
     ax.set_xlabel("episode")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))  # episodes are whole
     ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.grid(alpha=0.3)
@@ -355,6 +384,7 @@ def convergence_curves(study: Study, block: Block) -> Figure:
             level = np.interp(km.censored_at, x, y)
             ax.plot(km.censored_at, level, "|", color=palette[algorithm], ms=12, mew=1.5)
     ax.set_xlabel("episodes to convergence")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_ylabel("fraction of runs converged")
     ax.set_ylim(-0.02, 1.05)
     ax.set_xlim(0, horizon * 1.03)

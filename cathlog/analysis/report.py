@@ -75,20 +75,13 @@ class Report:
     files: list[Path]
 
 
-def _slug(block: Block) -> str:
-    name = f"{'eval' if block.section == SECTION_EVAL else 'train'}-{block.phantom}"
-    if block.train_phantom:
-        name += f"-from-{block.train_phantom}"
-    return "".join(c if c.isalnum() or c in "-_" else "_" for c in name)
-
-
 def _figures(study: Study, folder: Path) -> dict[str, list[tuple[str, Path]]]:
     """Every figure, per block slug: [(caption title, png path)] (SVG beside each)."""
     out: dict[str, list[tuple[str, Path]]] = {}
     learning = [b for b in study.blocks if b.section == SECTION_LEARNING]
     evals = [b for b in study.blocks if b.section == SECTION_EVAL]
     for block in study.blocks:
-        slug = _slug(block)
+        slug = block.slug
         figures = [
             ("Error at bifurcations (Fig. 5)", "errors", plots.error_boxplot),
             ("Per-seed metrics with significance", "metrics", plots.metric_boxplots),
@@ -153,13 +146,16 @@ def _p_min_sentence(study: Study, block: Block) -> str:
 def _choices(study: Study) -> list[str]:
     m, c = study.config.metrics, study.config
     return [
-        f"Success (flanked, the paper's Table I): an episode counts if it reached the target and "
-        f"the {m.flank} episodes before and after it did too; at a run's ends "
+        f"Flanked success (the paper's Table I): an episode counts if it reached the target "
+        f"and the {m.flank} episodes before and after it did too; at a run's ends "
         + (
             "only the neighbours that exist are checked."
             if m.flank_edges == "truncate"
             else "an episode with fewer neighbours never counts."
-        ),
+        )
+        + " Plain success: every episode that reached the target (the only rate of an "
+        "evaluation, where nothing is learned). A run that is still learning can show 0 "
+        "flanked beside a few plain successes.",
         f"Episodes to convergence: the first episode from which the success rate over "
         f"{m.window} episodes {'stays' if m.rule == 'stays' else 'first reaches'} >= "
         f"{m.threshold:g}; runs that never converge are censored at their episode count "
@@ -223,7 +219,7 @@ def _markdown(study: Study, figures, folder: Path) -> str:
     parts += [f"- {c}" for c in _choices(study)]
     parts.append("")
     for block in study.blocks:
-        slug = _slug(block)
+        slug = block.slug
         parts.append(f"## {block.title}\n")
         parts.append(tb.markdown(tb.TABLE_I_HEADER, tb.table_i(study, block)))
         parts.append(tb.markdown(tb.MORE_HEADER, tb.table_more(study, block)))
@@ -272,7 +268,7 @@ def _html(study: Study, figures) -> str:
     body += [f"<li>{html.escape(c)}</li>" for c in _choices(study)]
     body.append("</ul>")
     for block in study.blocks:
-        slug = _slug(block)
+        slug = block.slug
         body.append(f"<h2>{html.escape(block.title)}</h2>")
         body.append(tb.html_table(tb.TABLE_I_HEADER, tb.table_i(study, block), "table-i"))
         body.append(tb.html_table(tb.MORE_HEADER, tb.table_more(study, block)))

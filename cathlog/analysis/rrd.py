@@ -22,8 +22,11 @@ duration, the run clock from the first exported episode's reset). No wall-clock 
 written (``log_time`` off, the recording's start time fixed at 0), so an export holds the
 same data each time; rerun's row ids are its own and differ between files.
 
-:func:`export_study` (``cathlog report``) writes per algorithm and phantom the per-episode
-errors and success, each run's learning curve and the error distributions (histograms).
+:func:`export_study` (``cathlog report``) writes one tab per block of the report (training
+first, then each evaluation): each run's success rate and return over the episodes, the
+errors at bifurcations, one error histogram per algorithm (shared bins, titled with the
+algorithm and its episode count) and Table I with the block's tests (p, Holm-adjusted p,
+stars, effect sizes) as a markdown document.
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ import json
 import math
 import os
 from collections.abc import Iterable
+from datetime import timedelta
 from pathlib import Path
 from typing import Any
 
@@ -55,9 +59,16 @@ SOURCE_COLORS = {
 HEADING_PX = 40.0  # length of the drawn heading arrows, px
 
 
+# rerun's batcher also cuts chunks on a 200 ms tick, so how rows were grouped into chunks
+# depended on the machine's load; a file sink needs no latency: chunks by size only
+BATCHER = rr.ChunkBatcherConfig(flush_tick=timedelta(days=1), flush_num_bytes=1 << 20)
+
+
 def _stream(recording_id: str, path: Path, blueprint: rrb.Blueprint) -> rr.RecordingStream:
     # no automatic properties: they carry the wall-clock start time
-    rec = rr.RecordingStream(APP_ID, recording_id=recording_id, send_properties=False)
+    rec = rr.RecordingStream(
+        APP_ID, recording_id=recording_id, send_properties=False, batcher_config=BATCHER
+    )
     rec.save(path, default_blueprint=blueprint)
     rec.set_log_time_enabled(False)  # no wall clock in the file
     rec.set_log_tick_enabled(False)
@@ -489,98 +500,220 @@ def export_episodes(
 
 
 # --- the study export ------------------------------------------------------------------------
-def study_blueprint(entities: list[str]) -> rrb.Blueprint:
-    return rrb.Blueprint(
-        rrb.Vertical(
-            rrb.TimeSeriesView(origin="learning", name="success rate (rolling) per run"),
-            rrb.TimeSeriesView(origin="reward", name="episode return per run (rolling mean)"),
+# per block (entity root: the block's slug, e.g. train-renal):
+#   success/ALGO/SEED, success/ALGO/mean   the success rate over the last `window` episodes
+#   return/ALGO/SEED                       the episode return, rolling mean (training only)
+#   error/ALGO/SEED                        the error at bifurcations per counted episode (px)
+#   histogram/ALGO                         the error distribution (bar chart, shared bins)
+#   tests                                  Table I and the tests (markdown)
+TEST_COLUMNS = ("Metric", "Comparison", "p", "p (Holm)", "Sig.", "P(improvement)", "Cliff's δ")
+TABLE_COLUMNS = ("Algorithm", "Runs", "Flanked success", "Plain success", "Avg. Error (px)")
+NO_LEGEND = rrb.PlotLegend(visible=False)  # the colours are the algorithms' (titled below)
+
+
+def _histogram_grid(block, counted: dict[str, int]) -> rrb.Grid:
+    views = [
+        rrb.BarChartView(
+            origin=f"{block.slug}/histogram/{a}",
+            name=f"{a}, n={counted.get(a, 0)}",
+            plot_legend=NO_LEGEND,
+        )
+        for a in block.algorithms
+    ]
+    return rrb.Grid(*views, grid_columns=max(1, math.ceil(math.sqrt(len(views)))))
+
+
+def _block_tab(block, window: int, counted: dict[str, int]) -> rrb.Container:
+    slug = block.slug
+    runs = "evaluation run" if block.section == "eval" else "training run"
+    curves = [
+        rrb.TimeSeriesView(
+            origin=f"{slug}/success",
+            name=f"success rate over the last {window} episodes, per {runs}",
+            plot_legend=NO_LEGEND,
+        )
+    ]
+    if block.section != "eval":
+        curves.append(
             rrb.TimeSeriesView(
-                origin="error", name="error at bifurcations per counted episode (px)"
-            ),
-            rrb.Horizontal(
-                *[rrb.BarChartView(origin=e, name=e.split("/", 1)[1]) for e in entities],
+                origin=f"{slug}/return",
+                name="episode return (rolling mean), per run",
+                plot_legend=NO_LEGEND,
             )
-            if entities
-            else rrb.TextDocumentView(origin="about"),
+        )
+    curves.append(
+        rrb.TimeSeriesView(
+            origin=f"{slug}/error",
+            name="error at bifurcations (px) per counted episode; below, per algorithm",
+            plot_legend=NO_LEGEND,
+        )
+    )
+    return rrb.Vertical(
+        rrb.Horizontal(*curves),
+        rrb.Horizontal(
+            _histogram_grid(block, counted),
+            rrb.TextDocumentView(origin=f"{slug}/tests", name="Table I and the tests"),
         ),
-        rrb.TimePanel(timeline="episode"),
+        row_shares=[2, 3],
+        name=block.title,
+    )
+
+
+def _pooled_errors(study) -> dict[str, dict[str, np.ndarray]]:
+    """slug -> algorithm -> the errors of every counted episode of its runs (px)."""
+    from cathlog.analysis.metrics import counted_errors
+
+    return {
+        block.slug: {
+            a: np.concatenate(
+                [
+                    counted_errors(r, study.config.metrics).to_numpy(float)
+                    for r in study.runs_of(block, a)
+                ]
+                or [np.zeros(0)]
+            )
+            for a in block.algorithms
+        }
+        for block in study.blocks
+    }
+
+
+def study_blueprint(study, active_tab: int = 0) -> rrb.Blueprint:
+    """One tab per block (training first), each with its curves, one error histogram per
+    algorithm (titled with the number of episodes it counts) and Table I with the tests."""
+    counted = {s: {a: len(v) for a, v in e.items()} for s, e in _pooled_errors(study).items()}
+    window = study.config.metrics.window
+    tabs = [_block_tab(b, window, counted.get(b.slug, {})) for b in study.blocks]
+    return rrb.Blueprint(
+        rrb.Tabs(*tabs, active_tab=active_tab) if tabs else rrb.TextDocumentView(origin="about"),
+        rrb.TimePanel(timeline="episode", state="collapsed"),
         collapse_panels=True,
     )
 
 
+def _tests_markdown(study, block) -> str:
+    """Table I (the columns that fit a panel) and every test of ``block``, as markdown."""
+    from cathlog.analysis import tables as tb
+
+    def pick(header, rows, columns):
+        keep = [header.index(c) for c in columns]
+        return [[row[i] for i in keep] for row in rows]
+
+    tests = pick(tb.TEST_HEADER, tb.test_rows(study, block), TEST_COLUMNS)
+    for row in tests:  # "sac-eil-gail vs sac" -> "vs sac": the proposed is named above
+        row[1] = row[1].replace(f"{block.proposed} vs ", "vs ")
+    columns = [c for c in TABLE_COLUMNS if block.section != "eval" or c != "Flanked success"]
+    table = pick(tb.TABLE_I_HEADER, tb.table_i(study, block), columns)
+    return "\n".join(
+        [
+            f"## {block.title}",
+            tb.markdown(columns, table),
+            f"### Tests: {block.proposed} against each other algorithm",
+            "Seeds are the unit. p (Holm): adjusted over the comparisons of one metric. "
+            "Stars: * p<0.05, ** p<0.01, *** p<0.001, ns not significant, n/a not computable "
+            "(pvalues.csv of the report says why). P(improvement): the chance a run of "
+            f"{block.proposed} beats one of the other; Cliff's δ: the same as -1..1.",
+            "",
+            tb.markdown(TEST_COLUMNS, tests),
+        ]
+    )
+
+
+def _study_series(
+    rec, entity: str, color, label: str, episodes, values, points: bool = False
+) -> None:
+    style = (
+        rr.SeriesPoints(colors=[color], marker_sizes=2.0, names=label)
+        if points
+        else rr.SeriesLines(colors=[color], names=label, widths=3.0 if "mean" in label else 0.7)
+    )
+    rec.log(entity, style, static=True)
+    rec.send_columns(
+        entity,
+        [rr.TimeColumn("episode", sequence=np.asarray(episodes, np.int64))],
+        rr.Scalars.columns(scalars=np.asarray(values, float)),
+    )
+
+
 def export_study(study, out: str | os.PathLike[str]) -> Path:
-    """The study's error distributions and learning curves per algorithm (a Study from
-    :func:`cathlog.analysis.study.analyse`)."""
+    """The study's learning curves, error distributions and tests, one tab per block (a Study
+    from :func:`cathlog.analysis.study.analyse`)."""
     from cathlog.analysis import plots
     from cathlog.analysis.metrics import counted_errors, trailing_success
 
     out = Path(out)
-    blocks = study.blocks
-    histograms = [f"histogram/{b.phantom}-{a}" for b in blocks for a in b.algorithms]
-    digest = hashlib.sha256("".join(f.sha256 for r in study.runs for f in r.files).encode())
-    rec = _stream(f"cathlog-study-{digest.hexdigest()[:16]}", out, study_blueprint(histograms))
     window = study.config.metrics.window
+    pooled = _pooled_errors(study)
+    digest = hashlib.sha256("".join(f.sha256 for r in study.runs for f in r.files).encode())
+    rec = _stream(f"cathlog-study-{digest.hexdigest()[:16]}", out, study_blueprint(study))
     try:
         rec.log(
             "about",
             rr.TextDocument(f"cathlog study: {len(study.runs)} runs", media_type="text/markdown"),
             static=True,
         )
-        for block in blocks:
+        for block in study.blocks:
+            slug = block.slug
             palette = plots.colors(block.algorithms)
-            all_errors = []
             for algorithm in block.algorithms:
                 color = tuple(int(255 * c) for c in palette[algorithm][:3])
-                pooled, rates = [], []
+                rates = []
                 for run in study.runs_of(block, algorithm):
                     ep = run.episodes.sort_values("episode")
-                    name = f"{block.section}/{block.phantom}/{algorithm}/{run.seed or run.label}"
-                    label = f"{algorithm} seed {run.seed or run.label}"
-                    idx = [rr.TimeColumn("episode", sequence=ep["episode"].to_numpy(np.int64))]
+                    seed = run.seed if run.seed not in (None, "") else run.label
+                    label = f"{algorithm} seed {seed}"
                     rate = trailing_success(ep["success"], window)
                     rates.append(rate)
-                    smooth = ep["episode_return"].rolling(plots.RETURN_SMOOTHING, min_periods=1)
-                    for entity, values in (
-                        (f"learning/{name}", rate),
-                        (f"reward/{name}", smooth.mean().to_numpy(float)),
-                    ):
-                        style = rr.SeriesLines(colors=[color], names=label, widths=0.7)
-                        rec.log(entity, style, static=True)
-                        rec.send_columns(entity, idx, rr.Scalars.columns(scalars=values))
-                    errors = counted_errors(run, study.config.metrics)
-                    pooled.append(errors.to_numpy(float))
-                    if len(errors):
-                        entity = f"error/{name}"
-                        style = rr.SeriesPoints(colors=[color], marker_sizes=2.0, names=label)
-                        rec.log(entity, style, static=True)
-                        rec.send_columns(
-                            entity,
-                            [rr.TimeColumn("episode", sequence=errors.index.to_numpy(np.int64))],
-                            rr.Scalars.columns(scalars=errors.to_numpy(float)),
+                    _study_series(
+                        rec, f"{slug}/success/{algorithm}/{seed}", color, label, ep["episode"], rate
+                    )
+                    if block.section != "eval":
+                        smooth = ep["episode_return"].rolling(plots.RETURN_SMOOTHING, min_periods=1)
+                        _study_series(
+                            rec,
+                            f"{slug}/return/{algorithm}/{seed}",
+                            color,
+                            label,
+                            ep["episode"],
+                            smooth.mean(),
                         )
-                all_errors.append(np.concatenate(pooled) if pooled else np.zeros(0))
+                    errors = counted_errors(run, study.config.metrics)
+                    if len(errors):
+                        _study_series(
+                            rec,
+                            f"{slug}/error/{algorithm}/{seed}",
+                            color,
+                            label,
+                            errors.index,
+                            errors,
+                            points=True,
+                        )
                 if rates:  # the mean across seeds, drawn over the runs
                     n = min(len(r) for r in rates)
-                    entity = f"learning/{block.section}/{block.phantom}/{algorithm}/mean"
-                    style = rr.SeriesLines(colors=[color], names=f"{algorithm} mean", widths=3.0)
-                    rec.log(entity, style, static=True)
-                    rec.send_columns(
-                        entity,
-                        [rr.TimeColumn("episode", sequence=np.arange(n))],
-                        rr.Scalars.columns(scalars=np.mean([r[:n] for r in rates], axis=0)),
+                    mean = np.mean([r[:n] for r in rates], axis=0)
+                    _study_series(
+                        rec,
+                        f"{slug}/success/{algorithm}/mean",
+                        color,
+                        f"{algorithm} mean",
+                        np.arange(n),
+                        mean,
                     )
-            finite = np.concatenate(all_errors) if all_errors else np.zeros(0)
-            edges = (
-                np.histogram_bin_edges(finite, bins=30) if len(finite) else np.linspace(0, 1, 31)
-            )
-            for algorithm, errors in zip(block.algorithms, all_errors, strict=True):
+            every = np.concatenate(list(pooled[slug].values()) or [np.zeros(0)])
+            edges = np.histogram_bin_edges(every, bins=30) if len(every) else np.linspace(0, 1, 31)
+            for algorithm, errors in pooled[slug].items():
                 counts, _ = np.histogram(errors, bins=edges)
                 color = tuple(int(255 * c) for c in palette[algorithm][:3])
                 rec.log(
-                    f"histogram/{block.phantom}-{algorithm}",
+                    f"{slug}/histogram/{algorithm}",
                     rr.BarChart(counts, abscissa=edges[:-1], widths=np.diff(edges), color=color),
                     static=True,
                 )
+            rec.log(
+                f"{slug}/tests",
+                rr.TextDocument(_tests_markdown(study, block), media_type="text/markdown"),
+                static=True,
+            )
         rec.flush()
     finally:
         rec.disconnect()

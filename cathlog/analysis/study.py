@@ -26,6 +26,7 @@ ALGORITHM_ORDER = ("td3", "sac", "sac-gail", "sac-eil", "sac-eil-gail", "sac-eil
 PROPOSED = "sac-eil-gail"
 SECTION_LEARNING = "learning"
 SECTION_EVAL = "eval"
+SECTION_ORDER = {SECTION_LEARNING: 0, SECTION_EVAL: 1}  # blocks: training first
 # metrics tested per section (convergence is tested with the log-rank test instead)
 TESTED = {
     SECTION_LEARNING: (
@@ -89,6 +90,14 @@ class Block:
         if set(self.kinds) == {"train"}:
             return f"Training in {self.phantom}"
         return f"Runs in {self.phantom} ({', '.join(self.kinds)})"
+
+    @property
+    def slug(self) -> str:
+        """A file and entity name: ``train-renal``, ``eval-arch-from-renal``."""
+        name = f"{'eval' if self.section == SECTION_EVAL else 'train'}-{self.phantom}"
+        if self.train_phantom:
+            name += f"-from-{self.train_phantom}"
+        return "".join(c if c.isalnum() or c in "-_" else "_" for c in name)
 
     def select(self, per_run: pd.DataFrame) -> pd.DataFrame:
         rows = per_run[(per_run["section"] == self.section) & (per_run["phantom"] == self.phantom)]
@@ -203,8 +212,10 @@ def _test_rows(block: Block, rows: pd.DataFrame) -> list[dict[str, object]]:
                 "test": "kruskal-wallis",
                 "proposed": "",
                 "other": "(all)",
-                "n1": omni.groups,
-                "n2": int(sum(np.isfinite(v).sum() for v in samples.values())),
+                "n1": math.nan,  # n1, n2: runs of the two groups a comparison compares
+                "n2": math.nan,
+                "groups": omni.groups,
+                "runs": int(sum(np.isfinite(v).sum() for v in samples.values())),
                 "statistic": omni.statistic,
                 "p": omni.p,
                 "p_holm": math.nan,
@@ -239,6 +250,8 @@ def _comparison_row(base, metric, test, block: Block, c: st.Comparison) -> dict[
         "other": c.other,
         "n1": c.n1,
         "n2": c.n2,
+        "groups": 2,
+        "runs": c.n1 + c.n2,
         "statistic": c.statistic,
         "p": c.p,
         "p_holm": c.p_holm,
@@ -264,6 +277,8 @@ TEST_COLUMNS = (
     "other",
     "n1",
     "n2",
+    "groups",
+    "runs",
     "statistic",
     "p",
     "p_holm",
@@ -289,7 +304,11 @@ def analyse(runs: list[Run], config: StudyConfig | None = None) -> Study:
     test_rows: list[dict[str, object]] = []
     survival: dict[tuple[str, str, str, str], st.Survival] = {}
     keys = per_run[["section", "phantom", "train_block"]].drop_duplicates()
-    keys = keys.sort_values(["section", "phantom", "train_block"], key=lambda c: c.astype(str))
+    # the training blocks (Table I) first, then the evaluations; phantoms by name
+    keys = keys.sort_values(
+        ["section", "phantom", "train_block"],
+        key=lambda c: c.map(SECTION_ORDER.get) if c.name == "section" else c.astype(str),
+    )
     for section, phantom, train in keys.itertuples(index=False):
         rows = per_run[
             (per_run["section"] == section)

@@ -1,9 +1,11 @@
 """Table I and the test tables as text: cells formatted once, written as Markdown, HTML or LaTeX.
 
 Table I follows the paper's columns (Algorithm, Episodes, Avg. Steps, Success Rate, Avg. Time
-(s), Avg. Error (px)), each cell the aggregate across seeds with its 95 % bootstrap CI; the
-success rate is the paper's flanked rule with the pooled counts, as in its Table I. The
-"more" table holds what the paper's text reports beside it (plain success, convergence).
+(s), Avg. Error (px)), each cell the aggregate across seeds with its 95 % bootstrap CI. Its
+success rate is the paper's flanked rule (an episode counts when its neighbours succeeded
+too), so the column is named for it, with the plain rate (every successful episode) beside
+it: a short run can show 0/40 flanked and 3/40 plain. Evaluation blocks have the plain rate
+only. The "more" table holds what the paper's text reports beside it (convergence, return).
 """
 
 from __future__ import annotations
@@ -51,7 +53,8 @@ TABLE_I_HEADER = (
     "Runs",
     "Episodes",
     "Avg. Steps",
-    "Success Rate",
+    "Flanked success",
+    "Plain success",
     "Avg. Time (s)",
     "Avg. Error (px)",
 )
@@ -59,9 +62,6 @@ TABLE_I_HEADER = (
 
 def table_i(study: Study, block: Block) -> list[list[Cell]]:
     """Rows of Table I for one block (the header is :data:`TABLE_I_HEADER`)."""
-    eval_block = block.section == "eval"
-    success = "success_rate" if eval_block else "flanked_success_rate"
-    count = "successes" if eval_block else "flanked_successes"
     out = []
     for row in block_rows(study, block).itertuples(index=False):
         r = pd.Series(row._asdict())
@@ -71,7 +71,8 @@ def table_i(study: Study, block: Block) -> list[list[Cell]]:
                 str(r["runs"]),
                 r["episodes_per_run"],
                 with_ci(r, "avg_steps"),
-                f"{with_ci(r, success, percent=True)} ({r[count]}/{r['episodes']})",
+                NO_FLANK if block.section == "eval" else _rate(r, "flanked_success_rate"),
+                _rate(r, "success_rate"),
                 with_ci(r, "avg_time_s"),
                 with_ci(r, "avg_error_px"),
             ]
@@ -79,9 +80,17 @@ def table_i(study: Study, block: Block) -> list[list[Cell]]:
     return out
 
 
+NO_FLANK = "-"  # evaluation episodes are counted plainly (the policy alone, no learning)
+_COUNTS = {"success_rate": "successes", "flanked_success_rate": "flanked_successes"}
+
+
+def _rate(r: pd.Series, metric: str) -> str:
+    """ "7.50% [0.00, 15.00] (3/40)": the rate across runs, its CI and the pooled count."""
+    return f"{with_ci(r, metric, percent=True)} ({r[_COUNTS[metric]]}/{r['episodes']})"
+
+
 MORE_HEADER = (
     "Algorithm",
-    "Plain success",
     "Episodes to convergence (KM median)",
     "Converged runs",
     "Mean return",
@@ -101,7 +110,6 @@ def table_more(study: Study, block: Block) -> list[list[Cell]]:
         out.append(
             [
                 r["algorithm"],
-                f"{with_ci(r, 'success_rate', percent=True)} ({r['successes']}/{r['episodes']})",
                 number(median, 0) if math.isfinite(median) else "not reached",
                 f"{r['converged_runs']}/{r['runs']}",
                 with_ci(r, "mean_return", digits=1),
@@ -144,7 +152,11 @@ def test_rows(study: Study, block: Block) -> list[list[Cell]]:
     out = []
     for r in rows.itertuples(index=False):
         comparison = "all algorithms" if r.other == "(all)" else f"{r.proposed} vs {r.other}"
-        runs = f"{r.n2} runs, {r.n1} groups" if r.other == "(all)" else f"{r.n1} vs {r.n2}"
+        runs = (
+            f"{r.runs} runs, {r.groups} groups"
+            if r.other == "(all)"
+            else f"{r.n1:.0f} vs {r.n2:.0f}"
+        )
         out.append(
             [
                 METRICS[r.metric][0] if r.metric in METRICS else r.metric,
@@ -187,8 +199,9 @@ def _tex(text: str) -> str:
 
 
 LATEX_NOTE = (
-    "Note: An episode is counted as successful if it reaches the target and is flanked by "
-    "{flank} consecutive successful episodes both before and after ({edges}). Avg. Time is the "
+    "Note: Flanked success counts an episode that reaches the target and is flanked by "
+    "{flank} consecutive successful episodes both before and after ({edges}); plain success "
+    "counts every episode that reaches the target. Avg. Time is the "
     "mean simulated duration per episode ({time}). Avg. Error is the mean deviation from the "
     "expert pose (translation + rotation, px) at bifurcations, computed per {episodes} "
     "episode ({source}). Each cell: the {aggregate} across runs (seeds) [95\\% stratified "
@@ -218,9 +231,10 @@ def latex_table_i(study: Study, block: Block) -> str:
     )
     if block.section == "eval":
         note = note.split(" Avg. Time")[0].replace(
-            "is counted as successful if it reaches the target and is flanked by "
-            f"{m.flank} consecutive successful episodes both before and after ({edges})",
-            "is counted as successful if it reaches the target",
+            f"Flanked success counts an episode that reaches the target and is flanked by "
+            f"{m.flank} consecutive successful episodes both before and after ({edges}); plain "
+            "success counts every episode that reaches the target",
+            "An episode is counted as successful if it reaches the target (plain success)",
         )
         note += " Evaluation: the final policy alone, without the expert."
     label = f"tab:{block.section}-{block.phantom}".replace("_", "-")
@@ -234,7 +248,9 @@ def latex_table_i(study: Study, block: Block) -> str:
         r"\setlength{\tabcolsep}{6pt}",
         r"\renewcommand{\arraystretch}{1.3}",
         r"\small",
-        r"\begin{tabular*}{\textwidth}{@{\extracolsep{\fill}} l c c c c c c}",
+        r"\begin{tabular*}{\textwidth}{@{\extracolsep{\fill}} l "
+        + " ".join("c" * (len(TABLE_I_HEADER) - 1))
+        + "}",
         r"\toprule",
         " & ".join(rf"\textbf{{{_tex(h)}}}" for h in TABLE_I_HEADER) + r" \\",
         r"\midrule",

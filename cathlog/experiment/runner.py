@@ -258,7 +258,8 @@ def _finished_line(task: Task, marker: dict[str, Any]) -> str:
     wall = f"{marker.get('wall_s', 0):.0f} s"
     if task.kind == "train":
         return (
-            f"done {task.id}: training success {r.get('success_rate', 0):.0%}, last 50 "
+            f"done {task.id}: training success {r.get('success_rate', 0):.0%}, last "
+            f"{min(50, r.get('episodes', 50))} "
             f"{r.get('last50_success_rate', 0):.0%}, {r.get('interventions', 0)} interventions "
             f"({wall})"
         )

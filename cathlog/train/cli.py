@@ -113,7 +113,7 @@ def main(args: argparse.Namespace) -> int:
     )
     print(
         f"trained {r.algorithm} seed {r.seed} on {r.phantom}: {r.episodes} episodes, success "
-        f"{r.success_rate:.1%} (flanked {r.flanked_success_rate:.1%}), last 50 "
+        f"{r.success_rate:.1%} (flanked {r.flanked_success_rate:.1%}), last {min(50, r.episodes)} "
         f"{r.last50_success_rate:.1%}, {converged}, {r.interventions} interventions, "
         f"{r.wall_s:.0f} s -> {r.out}"
     )

@@ -6,14 +6,16 @@ import hashlib
 import math
 from pathlib import Path
 
+import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 import pytest
 
-from cathlog.analysis import synthetic
+from cathlog.analysis import plots, synthetic
+from cathlog.analysis import tables as tb
 from cathlog.analysis.report import ReportConfig, write_report
 from cathlog.analysis.runs import load_runs
-from cathlog.analysis.study import StudyConfig, analyse
+from cathlog.analysis.study import CONVERGENCE, StudyConfig, analyse
 from cathlog.cli import main
 from cathlog.errors import ConfigError
 from cathlog.record import reader
@@ -181,3 +183,78 @@ def test_report_verb_and_its_errors(tmp_path, capsys, study_dir):
     assert "--bootstrap must be >= 100" in capsys.readouterr().err
     with pytest.raises(ConfigError, match="--aggregate"):
         StudyConfig(aggregate="median")
+
+
+def test_the_training_block_comes_first_and_table_i_names_its_success_columns(report_dir):
+    page = (report_dir / "report.html").read_text()
+    assert page.index("<h2>Training in renal</h2>") < page.index("<h2>Evaluation in arch")
+    for text in (page, (report_dir / "report.md").read_text()):
+        assert "| Flanked success | Plain success |" in text or (
+            "<th>Flanked success</th><th>Plain success</th>" in text
+        )
+    p = pd.read_csv(report_dir / "pvalues.csv", keep_default_na=False, na_values=[""])
+    assert p["section"].iloc[0] == "learning"
+
+
+def test_a_run_with_plain_but_no_flanked_success_shows_both(tmp_path):
+    """3 of 12 episodes succeed, never 11 in a row: 0/12 flanked beside 3/12 plain."""
+    runs = [summary(e, e in (2, 6, 9)) for e in range(12)]
+    write_summaries(tmp_path / "run.mcap", runs)
+    study = analyse(load_runs([tmp_path]))
+    (row,) = tb.table_i(study, study.blocks[0])
+    columns = dict(zip(tb.TABLE_I_HEADER, row, strict=True))
+    assert columns["Flanked success"] == "0.00% (0/12)"
+    assert columns["Plain success"] == "25.00% (3/12)"
+
+
+def test_pvalues_n1_n2_are_runs_per_group_in_every_row(report_dir):
+    p = pd.read_csv(report_dir / "pvalues.csv", keep_default_na=False, na_values=[""])
+    learning = p[p["section"] == "learning"]
+    kruskal = learning[learning["test"] == "kruskal-wallis"]
+    assert kruskal["n1"].isna().all() and kruskal["n2"].isna().all()
+    assert (kruskal["groups"] == 3).all() and (kruskal["runs"] == 9).all()
+    pairs = learning[learning["test"] != "kruskal-wallis"]
+    assert (pairs["n1"] == 3).all() and (pairs["n2"] == 3).all()
+    assert (pairs["groups"] == 2).all() and (pairs["runs"] == 6).all()
+
+
+def _converging(episodes: int, converges: bool) -> list:
+    """Converges after 5 failures, or succeeds every other episode (never converges)."""
+    return [summary(e, e >= 5 if converges else e % 2 == 0) for e in range(episodes)]
+
+
+def test_never_converged_runs_are_drawn_censored_in_the_kpi_figure(tmp_path):
+    for seed in range(2):
+        write_summaries(
+            tmp_path / f"g{seed}.mcap", _converging(30, True), algorithm="sac-eil-gail", seed=seed
+        )
+        write_summaries(
+            tmp_path / f"b{seed}.mcap", _converging(30, False), algorithm="sac", seed=seed
+        )
+    study = analyse(load_runs([tmp_path]))
+    (block,) = study.blocks
+    fig = plots.kpi_comparison(study, block)
+    ax = fig.axes[0]
+    k = [t.get_text() for t in ax.get_xticklabels()].index(
+        plots._label(CONVERGENCE).replace(" (", "\n(", 1)
+    )
+    bars = {c.get_label(): c for c in ax.containers}
+    assert bars["sac"].patches[k].get_height() == 0  # no measured bar for the censored runs
+    assert bars["sac-eil-gail"].patches[k].get_height() > 0  # converged: a plain bar
+    hollow = [line for line in ax.get_lines() if line.get_marker() == "^" and line.get_xdata().size]
+    assert len(hollow) == 1 and hollow[0].get_markerfacecolor() == "none"
+    assert hollow[0].get_ydata()[0] == pytest.approx(1.0)  # at the censoring bound, 30 of 30
+    assert plots.CENSORED_LABEL in [t.get_text() for t in ax.get_legend().get_texts()]
+    plt.close(fig)
+
+
+def test_learning_curves_tick_whole_episodes(tmp_path):
+    # 5 or 20 episodes: matplotlib's own ticks would fall at 2.5, 7.5, ...
+    write_summaries(tmp_path / "a.mcap", _converging(5, True), seed=0)
+    write_summaries(tmp_path / "b.mcap", _converging(20, True), algorithm="td3", seed=0)
+    study = analyse(load_runs([tmp_path]))
+    for draw in (plots.learning_curves, plots.reward_curves):
+        fig = draw(study, study.blocks[0])
+        ticks = fig.axes[0].get_xticks()
+        assert len(ticks) > 2 and all(float(t).is_integer() for t in ticks), ticks
+        plt.close(fig)

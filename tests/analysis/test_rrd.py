@@ -11,8 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rerun as rr
+import rerun.blueprint as rrb
 
-from cathlog.analysis.rrd import export_episodes, export_study
+from cathlog.analysis.rrd import export_episodes, export_study, study_blueprint
 from cathlog.analysis.runs import load_runs
 from cathlog.analysis.study import analyse
 from cathlog.cli import main
@@ -134,20 +135,61 @@ def test_view_verb_writes_beside_the_recording_and_refuses_bad_episodes(recordin
     assert main(["view", str(recording), "--out", "x.png"]) == 2
 
 
-def test_study_rrd_holds_learning_curves_and_error_histograms(study_dir, tmp_path):
-    study = analyse(load_runs([study_dir]))
+def _views(container) -> list:
+    """Every view under a blueprint container, depth first."""
+    out = []
+    for part in container.contents:
+        out += _views(part) if isinstance(part, rrb.Container) else [part]
+    return out
+
+
+def test_study_rrd_has_a_tab_per_block_with_histograms_and_tests(study_dir, tmp_path):
+    from cathlog.analysis import synthetic
+
+    evals = tmp_path / "eval"
+    for algorithm in ("sac", "sac-eil-gail"):
+        synthetic.write_run(
+            evals / f"{algorithm}.mcap", algorithm, 0, episodes=10, phantom="arch",
+            kind="eval", train_phantom="renal",
+        )  # fmt: skip
+    study = analyse(load_runs([study_dir, evals]))
     out = export_study(study, tmp_path / "study.rrd")
     _verify(out)
     chunks = _chunks(out)
+    train, evaluation = "train-renal", "eval-arch-from-renal"
     for algorithm in ("sac", "sac-eil", "sac-eil-gail"):
-        assert f"/histogram/renal-{algorithm}" in chunks
-        assert f"/learning/learning/renal/{algorithm}/mean" in chunks
+        assert f"/{train}/histogram/{algorithm}" in chunks
+        assert f"/{train}/success/{algorithm}/mean" in chunks
         for seed in range(3):
-            assert f"/learning/learning/renal/{algorithm}/{seed}" in chunks
-    (bars,) = [r["BarChart:values"][0] for r in chunks["/histogram/renal-sac"]]
+            assert f"/{train}/success/{algorithm}/{seed}" in chunks
+            assert f"/{train}/return/{algorithm}/{seed}" in chunks
+    # evaluation runs are drawn apart from training, and have no return curve
+    assert f"/{evaluation}/success/sac/0" in chunks
+    assert not [e for e in chunks if e.startswith(f"/{evaluation}/return")]
+    (bars,) = [r["BarChart:values"][0] for r in chunks[f"/{train}/histogram/sac"]]
     # every counted episode (successful, with a crossing error) once
     from cathlog.analysis.metrics import counted_errors
 
-    sac = [r for r in study.runs if r.algorithm == "sac"]
+    sac = study.runs_of(study.blocks[0], "sac")
     counted = sum(len(counted_errors(r, study.config.metrics)) for r in sac)
     assert bars["shape"] == [30] and sum(bars["buffer"]) == counted > 0
+
+    # one tab per block, training first; in each, one titled histogram per algorithm
+    tabs = study_blueprint(study).root_container
+    assert isinstance(tabs, rrb.Tabs)
+    assert [tab.name for tab in tabs.contents] == [
+        "Training in renal",
+        "Evaluation in arch, trained on renal",
+    ]
+    views = {v.origin: v.name for v in _views(tabs.contents[0])}
+    assert views[f"{train}/histogram/sac"] == f"sac, n={counted}"
+    assert {f"{train}/success", f"{train}/return", f"{train}/tests"} <= set(views)
+    assert {v.origin for v in _views(tabs.contents[1])} >= {f"{evaluation}/success"}
+
+    # the tests, readable in the viewer: p, Holm, stars and effect sizes per comparison
+    (doc,) = [r["TextDocument:text"][0] for r in chunks[f"/{train}/tests"]]
+    assert "| Metric | Comparison | p | p (Holm) | Sig. | P(improvement) | Cliff's δ |" in doc
+    tests = study.tests[(study.tests["section"] == "learning")]
+    row = tests[(tests["metric"] == "success_rate") & (tests["other"] == "sac")].iloc[0]
+    assert f"| Success rate | vs sac | {row.p:.4f} | {row.p_holm:.4f} | {row.stars} |" in doc
+    assert "| Flanked success | Plain success |" in doc

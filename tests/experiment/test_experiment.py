@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import signal
 import threading
@@ -85,6 +86,7 @@ def test_progress_reads_well_in_a_ci_log(tiny_study):
     assert "cathlog experiment: 8 runs in" in log
     assert "runs=8/8 done running=0 left=0" in log
     assert "done train/renal/sac-eil-gail/seed0: training success" in log
+    assert re.search(r"training success \d+%, last 4 \d+%", log)  # 4 episodes, not "50"
     assert "ep (100%)" in log
 
 

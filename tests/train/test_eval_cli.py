@@ -68,6 +68,7 @@ def test_train_and_eval_verbs_end_to_end(tmp_path, capsys):
     assert main(args) == 0
     line = capsys.readouterr().out
     assert "trained sac seed 0 on renal: 2 episodes, success" in line and str(out) in line
+    assert "), last 2 " in line  # the trailing rate over the episodes there are
     saved = json.loads((out / "train-config.json").read_text())
     assert saved["net_arch"] == [8] and saved["env"]["obs_mode"] == "privileged"
     assert (out / "checkpoints" / "episode-00001.zip").is_file()
