@@ -154,7 +154,7 @@ def counted_errors(run: Run, config: MetricsConfig) -> pd.Series:
 
 # what each per-run metric means and which way is better (+1 higher, -1 lower)
 METRICS: dict[str, tuple[str, str, int]] = {
-    "success_rate": ("Success rate", "", 1),
+    "success_rate": ("Success rate (plain)", "", 1),
     "flanked_success_rate": ("Success rate (flanked)", "", 1),
     "avg_steps": ("Avg. steps", "steps", -1),
     "avg_time_s": ("Avg. time", "s", -1),

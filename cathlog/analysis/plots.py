@@ -265,10 +265,7 @@ def kpi_comparison(study: Study, block: Block) -> Figure:
         )
     if censored_any:
         ax.plot([], [], "^", ms=7, mfc="none", mec="0.3", mew=1.5, ls="none", label=CENSORED_LABEL)
-    names = [_label(m).replace(" (", "\n(", 1) for m in metrics]
-    if "success_rate" in metrics and block.section == "learning":  # beside the flanked rate
-        names[metrics.index("success_rate")] = _label("success_rate").replace(" ↑", "\n(plain) ↑")
-    ax.set_xticks(x, names, fontsize=8)
+    ax.set_xticks(x, [_label(m).replace(" (", "\n(", 1) for m in metrics], fontsize=8)
     ax.set_ylabel("value / largest value across algorithms")
     rows_of_legend = math.ceil((len(algorithms) + censored_any) / 6)
     ax.set_ylim(0, 1.15 + 0.1 * rows_of_legend)  # room for the legend above the bars

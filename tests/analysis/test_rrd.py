@@ -191,5 +191,6 @@ def test_study_rrd_has_a_tab_per_block_with_histograms_and_tests(study_dir, tmp_
     assert "| Metric | Comparison | p | p (Holm) | Sig. | P(improvement) | Cliff's δ |" in doc
     tests = study.tests[(study.tests["section"] == "learning")]
     row = tests[(tests["metric"] == "success_rate") & (tests["other"] == "sac")].iloc[0]
-    assert f"| Success rate | vs sac | {row.p:.4f} | {row.p_holm:.4f} | {row.stars} |" in doc
+    cells = f"| vs sac | {row.p:.4f} | {row.p_holm:.4f} | {row.stars} |"
+    assert f"| Success rate (plain) {cells}" in doc
     assert "| Flanked success | Plain success |" in doc
