@@ -258,3 +258,28 @@ def test_learning_curves_tick_whole_episodes(tmp_path):
         ticks = fig.axes[0].get_xticks()
         assert len(ticks) > 2 and all(float(t).is_integer() for t in ticks), ticks
         plt.close(fig)
+
+
+def test_an_algorithm_the_report_never_heard_of_gets_its_rows_figures_and_views(tmp_path):
+    """A name added to the registry later is reported like the paper's six."""
+    from cathlog.analysis.rrd import study_blueprint
+
+    for algorithm in ("sac", "sac-brand-new"):
+        write_summaries(tmp_path / f"{algorithm}.mcap", _converging(12, True), algorithm=algorithm)
+    study = analyse(load_runs([tmp_path]))
+    (block,) = study.blocks
+    assert [row[0] for row in tb.table_i(study, block)] == ["sac", "sac-brand-new"]
+    fig = plots.kpi_comparison(study, block)
+    assert {c.get_label() for c in fig.axes[0].containers} >= {"sac", "sac-brand-new"}
+    plt.close(fig)
+    views = [v.origin for tab in study_blueprint(study).root_container.contents for v in _all(tab)]
+    assert "train-renal/histogram/sac-brand-new" in views
+
+
+def _all(container) -> list:
+    import rerun.blueprint as rrb
+
+    out = []
+    for part in container.contents:
+        out += _all(part) if isinstance(part, rrb.Container) else [part]
+    return out

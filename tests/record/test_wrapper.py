@@ -156,7 +156,8 @@ def test_sigkilled_recording_recovers_its_complete_episodes(tmp_path):
         child.wait(timeout=30)
         child.stdout.close()
     # the writer process writes what it was handed, closes the file and ends with its parent
-    deadline = time.monotonic() + 30
+    # the event is the pipe's end (no clock); the deadline only guards a writer that hangs
+    deadline = time.monotonic() + 120
     while _alive(writer):
         assert time.monotonic() < deadline, "the writer process outlived its parent"
         time.sleep(0.05)
