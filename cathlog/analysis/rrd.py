@@ -182,7 +182,7 @@ def episode_blueprint() -> rrb.Blueprint:
             ),
             column_shares=[3, 2],
         ),
-        rrb.TimePanel(timeline="sim_time"),
+        rrb.TimePanel(timeline="sim_time", state="collapsed"),  # the scrubber bar, not the streams
         collapse_panels=True,
     )
 
