@@ -156,9 +156,9 @@ def child(args: argparse.Namespace) -> int:
     wall0 = time.monotonic()
     # every import a training run makes, before the timers go in
     import cathlog.cli
-    import cathlog.control.pose_source  # noqa: F401
-    import cathlog.train.learners  # noqa: F401
-    import cathlog.vision.perception  # noqa: F401
+    import cathlog.control.pose_source
+    import cathlog.train.learners
+    import cathlog.vision.perception
 
     imports_cpu = _cpu_self()
     timers = _Timers()
@@ -242,8 +242,11 @@ def _expert_data(work: Path) -> str:
     cli = [sys.executable, "-m", "cathlog.cli"]
     rec, ds = work / "expert", work / "expert-ds"
     subprocess.run(
-        [*cli, "record", "--policy", "expert", "--episodes", "6", "--frames", "none"]
-        + ["--frame-every", "0", "--out", str(rec), "--overwrite"],
+        [
+            *cli,
+            *("record", "--policy", "expert", "--episodes", "6", "--frames", "none"),
+            *("--frame-every", "0", "--out", str(rec), "--overwrite"),
+        ],
         env=env,
         check=True,
         stdout=subprocess.DEVNULL,
