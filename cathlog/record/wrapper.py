@@ -44,6 +44,16 @@ _HEADING = (K.OBS_NAMES.index("heading_cos"), K.OBS_NAMES.index("heading_sin"))
 CENTERLINE_STRIDE = 5
 
 
+class RecordedInfo(dict):
+    """A record in ``info`` that has been written and is read-only from then on: a deep copy
+    of the info shares it. SB3's ``DummyVecEnv`` deep-copies every step's infos; an expert
+    correction's record (its fuzzy steps, memberships, poses: ~10^4-10^5 Python objects) cost
+    more to copy than the step's physics."""
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> RecordedInfo:
+        return self
+
+
 def _floats(values: Any) -> tuple[float, ...]:
     # Python floats, not numpy scalars: a tenth of the cost to hand to the writer process
     return tuple(np.asarray(values, np.float64).ravel().tolist())
@@ -127,6 +137,8 @@ class RecordEpisodes(gym.Wrapper):
         executed = np.asarray(info.get(INFO_EXECUTED_ACTION, action), np.float64)
         is_intervention = bool(info.get(K.INFO_IS_INTERVENTION, False))
         self._write_step(executed, policy_action, float(reward), terminated, truncated, info)
+        if K.INFO_CORRECTION in info:  # written: from here on a read-only record
+            info[K.INFO_CORRECTION] = RecordedInfo(info[K.INFO_CORRECTION])
         self._interventions += is_intervention
         self._return += float(reward)
         self._step += 1

@@ -244,7 +244,7 @@ class Camera:
         offset_px = offset_mm / spec.mm_per_px
         return Frame(
             image=img,
-            catheter_mask=mask.astype(bool),
+            catheter_mask=mask.view(bool),  # 0/1 bytes: the same array as bool, no copy
             vessel_mask=self.vessel_mask,
             tip_px=tip_px,
             tip_direction=direction,

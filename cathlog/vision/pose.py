@@ -205,11 +205,26 @@ def orient_centerline(
 
 
 def _accepts_roi(segmenter: Segmenter) -> bool:
-    """Whether ``segmenter`` takes a second (roi) argument."""
+    """Whether ``segmenter`` takes a second (roi) argument; asked once per segmenter
+    (``inspect.signature`` costs more than thresholding a small ROI)."""
+    known = _ACCEPTS_ROI.get(id(segmenter))
+    if known is not None and known[0] is segmenter:
+        return known[1]
     try:
-        params = inspect.signature(segmenter).parameters.values()
+        params = list(inspect.signature(segmenter).parameters.values())
     except (TypeError, ValueError):  # some builtins have no signature: assume the protocol
         return True
+    if len(_ACCEPTS_ROI) >= 64:
+        _ACCEPTS_ROI.clear()
+    # the segmenter is held with its answer, so its id cannot be reused meanwhile
+    _ACCEPTS_ROI[id(segmenter)] = (segmenter, _params_accept_roi(params))
+    return _ACCEPTS_ROI[id(segmenter)][1]
+
+
+_ACCEPTS_ROI: dict[int, tuple[object, bool]] = {}
+
+
+def _params_accept_roi(params: list[inspect.Parameter]) -> bool:
     positional = (inspect.Parameter.POSITIONAL_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD)
     return sum(p.kind in positional for p in params) >= 2 or any(
         p.kind == inspect.Parameter.VAR_POSITIONAL for p in params

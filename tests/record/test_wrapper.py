@@ -201,3 +201,16 @@ def test_a_hand_made_phantom_is_named_by_its_hash(tmp_path):
     text = load_phantom("renal").source
     assert e.phantom[0] == "renal" and e.phantom_family[0] == "" and e.phantom_seed[0] == -1
     assert e.phantom_sha256[0] == hashlib.sha256(text.encode()).hexdigest()
+
+
+def test_a_written_correction_record_is_shared_by_a_deep_copy_of_the_info():
+    # SB3's DummyVecEnv deep-copies every step's infos; a correction's record is large
+    import copy
+
+    from cathlog.record.wrapper import RecordedInfo
+
+    record = RecordedInfo({"steps": [{"memberships": [0.1, 0.9]}]})
+    info = {"correction": record, "reward_progress": 1.0}
+    copied = copy.deepcopy(info)
+    assert copied["correction"] is record and copied is not info
+    assert copied["correction"]["steps"][0]["memberships"] == [0.1, 0.9]
