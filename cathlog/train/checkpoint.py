@@ -113,7 +113,8 @@ def save_checkpoint(
         archive.writestr(META_MEMBER, json.dumps(meta, indent=2, default=str))
         if discriminator is not None:
             d = io.BytesIO()
-            torch.save(discriminator.state_dict(), d)
+            # CPU tensors whatever the training device, so the file loads anywhere
+            torch.save({k: v.cpu() for k, v in discriminator.state_dict().items()}, d)
             archive.writestr(DISCRIMINATOR_MEMBER, d.getvalue())
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.partial")

@@ -75,6 +75,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "(default: %(default)s; off: not measured)",
     )
     parser.add_argument(
+        "--device",
+        default=d.device,
+        help="the learner's torch device: cpu, or cuda where torch sees a GPU (default: "
+        "%(default)s)",
+    )
+    parser.add_argument(
         "--set",
         action="append",
         default=[],
@@ -97,6 +103,7 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
         frames=args.frames,
         frame_every=args.frame_every,
         bifurcation_error=args.bifurcation_error,
+        device=args.device,
         progress=not args.quiet,
     )
     return apply_overrides(base, args.set)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
 import types
 import typing
 from dataclasses import dataclass, field
@@ -63,6 +64,28 @@ def _check_recording(frames: str, frame_every: int, bifurcation_error: str) -> N
         )
 
 
+def check_device(device: str) -> None:
+    """Refuse a ``device`` torch cannot train on here, with what to pass instead."""
+    if device == "cpu":
+        return
+    if not re.fullmatch(r"cuda(:\d+)?", device):
+        raise ConfigError(f"{_flag('device')} must be cpu, cuda or cuda:N, got {device!r}")
+    import torch  # only for a GPU request: the CPU default costs no import
+
+    if not torch.cuda.is_available():
+        raise ConfigError(
+            f"{_flag('device')} {device!r}: torch sees no CUDA GPU on this machine "
+            f"(torch {torch.__version__}, torch.cuda.is_available() is False); "
+            "train with device=cpu (the default)"
+        )
+    index = int(device.partition(":")[2] or 0)
+    if index >= torch.cuda.device_count():
+        raise ConfigError(
+            f"{_flag('device')} {device!r}: torch sees {torch.cuda.device_count()} GPU(s) "
+            f"(cuda:0..cuda:{torch.cuda.device_count() - 1})"
+        )
+
+
 def _flag(name: str) -> str:
     """The command-line spelling that sets field ``name``."""
     return FLAGS.get(name, f"--set {name}=...")
@@ -91,6 +114,9 @@ class TrainConfig:
     gamma: float = 0.99
     tau: float = 0.005
     td3_noise_std: float = 0.1  # TD3's Gaussian action noise (SB3's default is none)
+    # where the learner's and the discriminator's tensors live: cpu, or cuda / cuda:N where
+    # torch sees a GPU (refused otherwise); the env, perception and recording stay on the CPU
+    device: str = "cpu"
 
     # --- the hybrid reward, paper eq. 3 and 14-16: R = w_SAC r_env + w_GAIL r_GAIL + eps ---
     warmup_episodes: int = 50  # Algorithm 1: episodes < 50 are pure SAC (R = r_env)
@@ -104,6 +130,9 @@ class TrainConfig:
     disc_learning_rate: float = 3e-4
     disc_batch_size: int = 128  # expert and policy samples each
     disc_updates: int = 1  # D updates per env step (with the learner's gradient steps)
+    # D is updated at one env step in disc_every (disc_updates each time): 1, every step, is
+    # what every result so far was measured with; > 1 costs less CPU and changes learning
+    disc_every: int = 1
     disc_grad_penalty: float = 10.0  # zero-centred gradient penalty on expert samples (DAC)
 
     # --- expert in the loop (cathlog.control.ExpertInTheLoop) ---
@@ -151,6 +180,7 @@ class TrainConfig:
             "batch_size",
             "buffer_size",
             "gradient_steps",
+            "disc_every",
             "disc_learning_rate",
             "disc_batch_size",
             "bc_steps",
@@ -191,6 +221,7 @@ class TrainConfig:
                 f"{_flag('expert_fraction')} must be in [0, 1), got {self.expert_fraction}"
             )
         _check_recording(self.frames, self.frame_every, self.bifurcation_error)
+        check_device(self.device)
         if not 0.0 <= self.eil_final_probability <= 1.0:
             raise ConfigError(
                 f"{_flag('eil_final_probability')} must be in [0, 1], "
@@ -269,6 +300,7 @@ FLAGS: dict[str, str] = {
     "frames": "--frames",
     "frame_every": "--frame-every",
     "bifurcation_error": "--bifurcation-error",
+    "device": "--device",
 }
 
 

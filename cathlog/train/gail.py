@@ -36,8 +36,10 @@ class GailTrainer:
         self.batch_size = batch_size
         self.grad_penalty = grad_penalty
         self.corrections_are_positive = corrections_are_positive
-        self._expert_obs = torch.as_tensor(expert.observations)
-        self._expert_act = torch.as_tensor(expert.actions)
+        # on D's device (the learner's), where the buffer's samples come from too
+        device = next(discriminator.parameters()).device
+        self._expert_obs = torch.as_tensor(expert.observations, device=device)
+        self._expert_act = torch.as_tensor(expert.actions, device=device)
         self.updates = 0
         self.recent: list[DiscriminatorStats] = []  # since the last :meth:`drain`
 

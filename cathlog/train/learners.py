@@ -35,6 +35,8 @@ class TrainerParts:
 
     gail: GailTrainer | None = None
     disc_updates: int = 1  # D steps per call of ``train``
+    disc_every: int = 1  # D is updated at one call of ``train`` in this many
+    train_calls: int = 0  # calls of ``train`` so far
 
 
 class _CathlogLearner:
@@ -56,7 +58,9 @@ class _CathlogLearner:
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
         parts = getattr(self, "cathlog_parts", None)
         if parts is not None and parts.gail is not None:
-            for _ in range(parts.disc_updates * gradient_steps):
+            due = parts.train_calls % parts.disc_every == 0
+            parts.train_calls += 1
+            for _ in range(parts.disc_updates * gradient_steps if due else 0):
                 parts.gail.update(self.replay_buffer)  # type: ignore[attr-defined]
         super().train(gradient_steps, batch_size)  # type: ignore[misc]
 
@@ -85,13 +89,16 @@ def behaviour_clone(
     action bounds (a full push is 1.0), where tanh's inverse, and so the likelihood, diverges.
     """
     actor = model.actor
-    obs = torch.as_tensor(expert.observations)
-    act = torch.as_tensor(np.clip(expert.actions, -1.0, 1.0))
+    obs = torch.as_tensor(expert.observations, device=model.device)
+    act = torch.as_tensor(np.clip(expert.actions, -1.0, 1.0), device=model.device)
     losses = []
     model.policy.set_training_mode(True)
     for step in range(steps):
         # numpy's global generator, which SB3's set_random_seed seeds
-        idx = torch.as_tensor(np.random.randint(0, expert.size, size=batch_size))  # noqa: NPY002
+        idx = torch.as_tensor(
+            np.random.randint(0, expert.size, size=batch_size),  # noqa: NPY002
+            device=model.device,
+        )
         if isinstance(model, SAC):
             pred = actor(obs[idx], deterministic=True)
         else:

@@ -161,7 +161,7 @@ def build_model(config: TrainConfig, env, expert: ExpertData | None, clock: Trai
         "replay_buffer_class": HybridReplayBuffer,
         "policy_kwargs": {"net_arch": list(config.net_arch)},
         "seed": config.seed,
-        "device": "cpu",
+        "device": config.device,
         "verbose": 0,
     }
     if spec.learner == "td3" and config.td3_noise_std > 0:
@@ -174,11 +174,11 @@ def build_model(config: TrainConfig, env, expert: ExpertData | None, clock: Trai
     model.set_logger(Logger(folder=None, output_formats=[]))
     obs_dim = env.observation_space.shape[0]
     act_dim = env.action_space.shape[0]
-    parts = TrainerParts(disc_updates=config.disc_updates)
+    parts = TrainerParts(disc_updates=config.disc_updates, disc_every=config.disc_every)
     relabel = None
     if spec.gail:
         assert expert is not None
-        disc = Discriminator(obs_dim, act_dim, tuple(config.disc_net_arch))
+        disc = Discriminator(obs_dim, act_dim, tuple(config.disc_net_arch)).to(model.device)
         parts.gail = GailTrainer(
             disc,
             expert,
