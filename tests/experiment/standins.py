@@ -19,6 +19,17 @@ def whoami(payload):
     return os.getpid(), torch.get_num_threads(), payload
 
 
+def learner_imports(payload):
+    """(pid, whether SB3 was imported before this task, CPU s this task spent importing it)."""
+    import sys
+
+    before = "stable_baselines3" in sys.modules
+    start = time.process_time()
+    import stable_baselines3  # noqa: F401
+
+    return os.getpid(), before, time.process_time() - start
+
+
 def refuse(payload):
     raise ConfigError(f"--thing {payload!r} is not a thing; pass a thing")
 

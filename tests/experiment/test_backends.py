@@ -37,6 +37,22 @@ def test_local_workers_run_in_parallel_processes_with_one_torch_thread():
     assert (got["a"].result[2], got["b"].result[2]) == ("x", "y")
 
 
+def test_a_worker_imports_the_learner_once_for_all_its_runs():
+    # start-up (torch, SB3: seconds of CPU) is paid once per worker, not per run
+    backend = LocalBackend(standins.learner_imports, workers=1)
+    try:
+        backend.submit(Job("first", 1, None))
+        first = drain(backend, 1)["first"]
+        backend.submit(Job("second", 1, None))
+        second = drain(backend, 1)["second"]
+    finally:
+        backend.stop()
+    assert first.status == second.status == "ok"
+    assert first.result[0] == second.result[0]  # the same process ran both
+    # the second run found SB3 imported (by the first, or at the worker's start)
+    assert second.result[1] is True and second.result[2] < 0.01
+
+
 def test_a_killed_worker_is_reported_and_the_others_finish(tmp_path):
     backend = LocalBackend(standins.die_once, workers=2)
     try:
