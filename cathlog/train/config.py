@@ -76,7 +76,7 @@ def check_device(device: str) -> None:
         raise ConfigError(
             f"{_flag('device')} {device!r}: torch sees no CUDA GPU on this machine "
             f"(torch {torch.__version__}, torch.cuda.is_available() is False); "
-            "train with device=cpu (the default)"
+            "train with --device cpu (the default)"
         )
     index = int(device.partition(":")[2] or 0)
     if index >= torch.cuda.device_count():

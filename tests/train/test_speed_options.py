@@ -29,7 +29,7 @@ def test_cuda_is_refused_with_a_clear_error_where_torch_sees_no_gpu(monkeypatch)
     import torch
 
     monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
-    with pytest.raises(ConfigError, match=r"--device 'cuda'.*no CUDA GPU.*device=cpu"):
+    with pytest.raises(ConfigError, match=r"--device 'cuda'.*no CUDA GPU.*--device cpu"):
         TrainConfig(device="cuda", env=TINY_ENV)
     with pytest.raises(ConfigError, match=r"--device must be cpu, cuda or cuda:N, got 'gpu'"):
         TrainConfig(device="gpu", env=TINY_ENV)
