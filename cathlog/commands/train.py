@@ -55,6 +55,10 @@ FLAGS = ConfigFlags(
             help="measure the deviation from the expert pose at each junction crossing at the "
             "expert's designated point or the last state before it; off: not measured",
         ),
+        Flag(
+            "device",
+            help="the learner's torch device: cpu, or cuda where torch sees a GPU",
+        ),
         Flag("progress", "--quiet", help="no progress display"),
     ],
 )
