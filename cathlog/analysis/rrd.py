@@ -559,6 +559,7 @@ def _block_tab(block, window: int, counted: dict[str, int]) -> rrb.Container:
 
 def _pooled_errors(study) -> dict[str, dict[str, np.ndarray]]:
     """slug -> algorithm -> the errors of every counted episode of its runs (px)."""
+    # matplotlib (through cathlog.analysis) loads only for a study's view (start-up cost)
     from cathlog.analysis.metrics import counted_errors
 
     return {
@@ -591,6 +592,7 @@ def study_blueprint(study, active_tab: int = 0) -> rrb.Blueprint:
 
 def _tests_markdown(study, block) -> str:
     """Table I (the columns that fit a panel) and every test of ``block``, as markdown."""
+    # matplotlib (through cathlog.analysis) loads only for a study's view (start-up cost)
     from cathlog.analysis import tables as tb
 
     def pick(header, rows, columns):
