@@ -59,7 +59,7 @@ def run_job(job: dict) -> dict:
     from cathlog.sim.families import phantom_label
     from cathlog.train.algorithms import ALGORITHMS
     from cathlog.train.config import EvalConfig, TrainConfig, apply_overrides
-    from cathlog.train.evaluate import evaluate
+    from cathlog.train.evaluation import evaluate
     from cathlog.train.run import train
 
     needs = ALGORITHMS[job["algo"]].needs_expert_data

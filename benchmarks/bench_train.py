@@ -88,7 +88,7 @@ def run_job(job: dict) -> dict:
     if job["algo"] == REFERENCE:
         return run_reference(job)
     from cathlog.train.config import EvalConfig, TrainConfig, apply_overrides
-    from cathlog.train.evaluate import evaluate
+    from cathlog.train.evaluation import evaluate
     from cathlog.train.run import train
 
     config = TrainConfig(

@@ -123,13 +123,15 @@ def using(new: Limits) -> Iterator[Limits]:
 def add_limit_argument(parser) -> None:
     """``--limit NAME=VALUE`` (repeatable) on a verb's argparse parser: every verb reads some
     untrusted file, so the CLI adds it to each (the names: the fields of :class:`Limits`)."""
-    names = ", ".join(f.name for f in dataclasses.fields(Limits))
+    defaults = Limits()
+    names = ", ".join(f"{f.name}={getattr(defaults, f.name):g}" for f in dataclasses.fields(Limits))
     parser.add_argument(
         LIMIT_FLAG,
         action="append",
         default=[],
         metavar="NAME=VALUE",
-        help=f"raise a limit on untrusted input files (docs/reliability.md); NAME: {names}",
+        help="raise a limit on untrusted input files for this command (repeatable; "
+        f"docs/reliability.md); the limits: {names} (default: none raised)",
     )
 
 

@@ -16,7 +16,7 @@ import argparse
 
 from cathlog.commands._flags import ConfigFlags, Flag
 from cathlog.train.config import FRAME_CHOICES, EvalConfig
-from cathlog.train.evaluate import evaluate
+from cathlog.train.evaluation import evaluate
 
 FLAGS = ConfigFlags(
     EvalConfig,

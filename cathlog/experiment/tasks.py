@@ -2,7 +2,7 @@
 
 Each kind calls cathlog's own API, never the CLI: ``cathlog.record.session.run`` (the
 demonstrator), ``cathlog.datasets.convert``, ``cathlog.train.train``,
-``cathlog.train.evaluate``. A task
+``cathlog.train.evaluation``. A task
 
 1. checks that the study folder it was given holds this plan (on a cluster: that this node
    reaches the shared folder), else :class:`ExperimentError`;
@@ -218,9 +218,8 @@ def _train(root: Path, task: Task) -> dict[str, Any]:
 
 
 def _eval(root: Path, task: Task) -> dict[str, Any]:
-    # the function, by its module: once the submodule cathlog.train.evaluate is imported, it
-    # shadows the package's evaluate() of the same name
-    from cathlog.train.evaluate import evaluate
+    # torch and SB3 load when an evaluation task runs (start-up cost of the workers' imports)
+    from cathlog.train.evaluation import evaluate
 
     c = task.config
     config = EvalConfig(

@@ -25,9 +25,9 @@ def train(config, *, expert=None):
 
 
 def evaluate(config):
-    """The final policy alone (see :func:`cathlog.train.evaluate.evaluate`)."""
+    """The final policy alone (see :func:`cathlog.train.evaluation.evaluate`)."""
     # loaded on use: the package imports light (see above)
-    from cathlog.train.evaluate import evaluate as _evaluate
+    from cathlog.train.evaluation import evaluate as _evaluate
 
     return _evaluate(config)
 

@@ -37,7 +37,7 @@ FLAGS = {
     "phantom show": "--out phantom",
     "phantom generate": "--check --check-episodes --count --family --jobs --max-seeds --no-sheet "
     "--out --overwrite --seed",
-    "train": "--algo --bifurcation-error --checkpoint-every --episodes --expert-data "
+    "train": "--algo --bifurcation-error --checkpoint-every --device --episodes --expert-data "
     "--frame-every --frames --obs-mode --out --overwrite --phantom --quiet --seed --set",
     "eval": "--checkpoint --episodes --frame-every --frames --out --overwrite --phantom --quiet "
     "--seed",
@@ -72,10 +72,24 @@ def _options(parser: argparse.ArgumentParser) -> list[argparse.Action]:
 
 def test_every_verb_keeps_its_flag_names():
     found = {
-        name: " ".join(sorted("/".join(sorted(a.option_strings)) or a.dest for a in _options(p)))
+        name: " ".join(
+            sorted(
+                "/".join(sorted(a.option_strings)) or a.dest
+                for a in _options(p)
+                if a.option_strings != ["--limit"]  # every verb's, checked below
+            )
+        )
         for name, p in PARSERS.items()
     }
     assert found == FLAGS
+
+
+def test_every_verb_takes_limit():
+    # --limit NAME=VALUE raises a limit on untrusted files (cathlog.untrusted) for one command
+    for verb in VERBS:
+        top = build_parser([verb])
+        (sub,) = [a for a in top._actions if isinstance(a, argparse._SubParsersAction)]
+        assert any(a.option_strings == ["--limit"] for a in sub.choices[verb]._actions), verb
 
 
 @pytest.mark.parametrize("name", sorted(FLAGS))
