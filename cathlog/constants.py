@@ -28,6 +28,53 @@ OBS_FIELDS: tuple[tuple[str, str], ...] = (
     ("step_fraction", "steps taken / max_steps"),
 )
 OBS_NAMES: tuple[str, ...] = tuple(name for name, _ in OBS_FIELDS)
+
+# --- the route observation: the paper's 12 fields, then where the route goes ----------------------
+# The route is planned once per anatomy on the roadmap's centerline graph from the entry to the
+# marked target (image mode: cathlog.vision.roadmap.plan_route, never the simulator's ground
+# truth; privileged mode: the phantom's centerlines projected into the image). "The next
+# junction" is the next junction on the route ahead of the tip, or, off the route, the one where
+# the tip left it. Directions are in the image, x right, y up; "left" is counter-clockwise.
+ROUTE_FIELDS: tuple[tuple[str, str], ...] = (
+    # which way the catheter must turn there: sin > 0 the route turns left of the way in, so
+    # the bend must point left (D > 0); sin ~ 0 the route goes straight on past a daughter
+    ("route_turn_cos", "cos of the route's way out of the next junction relative to its way in"),
+    ("route_turn_sin", "sin of that angle, > 0 turning left (counter-clockwise), in [-1, 1]"),
+    # how far the tip's heading (the bend's projected direction) is from that way out
+    # the way a tip aimed at the route would most likely take instead (the other way out
+    # nearest in angle to the route's): the bend must favour the route over it
+    ("route_other_cos", "cos of that other way out relative to the way in; 0, 0 when none"),
+    ("route_other_sin", "sin of that angle, > 0 left"),
+    ("route_heading_cos", "cos of the angle from the tip heading to the route's way out there"),
+    ("route_heading_sin", "sin of that angle, > 0 when the way out is left of the heading"),
+    ("route_junction", "along-vessel distance, tip to that junction's ostium, px, /400, [0, 1]"),
+    ("route_off", "along-vessel distance from the tip back to the route, px, /400, [0, 1]"),
+    ("route_remaining", "along-vessel distance, tip to the target via the route, px, /400, [0, 1]"),
+    ("bend_side", "the bend's side of the image plane: +1 towards the camera, -1 away, 0 unsure"),
+)
+ROUTE_OBS_NAMES: tuple[str, ...] = OBS_NAMES + tuple(name for name, _ in ROUTE_FIELDS)
+
+# observation versions: the value of EnvConfig.observation, recorded in every recording's config,
+# in each dataset's cathlog metadata and in each checkpoint's cathlog-checkpoint.json. A
+# checkpoint acts only on the version it was trained on (cathlog.train.checkpoint).
+OBS_PAPER12 = "paper12"  # the paper's 12 fields (OBS_FIELDS): every recording before versions
+OBS_ROUTE = "route"  # OBS_FIELDS then ROUTE_FIELDS (22 fields)
+OBS_VERSIONS: dict[str, tuple[str, ...]] = {OBS_PAPER12: OBS_NAMES, OBS_ROUTE: ROUTE_OBS_NAMES}
+
+
+def obs_names(version: str) -> tuple[str, ...]:
+    """The field names of observation ``version`` (a key of :data:`OBS_VERSIONS`)."""
+    return OBS_VERSIONS[version]
+
+
+def obs_version_of(names: tuple[str, ...] | list[str]) -> str:
+    """The observation version whose fields are ``names`` ("" when none is)."""
+    for version, known in OBS_VERSIONS.items():
+        if tuple(names) == known:
+            return version
+    return ""
+
+
 ACTION_NAMES: tuple[str, ...] = ("translation", "rotation")
 
 # --- reward terms: info["reward_<term>"], summed into the env reward ----------------------------

@@ -222,3 +222,119 @@ def _wrap(angle: float) -> float:
 
 def _action(translation: float, rotation: float) -> np.ndarray:
     return np.clip(np.array([translation, rotation], dtype=np.float32), -1.0, 1.0)
+
+
+# --- the route heuristic: the route observation's fields alone --------------------------------
+
+ROUTE_PAST_MM = 8.0  # push this far beyond a junction's ostium to cross it
+ROUTE_ALIGNED_DEG = 25.0  # the bend this near its goal orientation: push through the junction
+ROUTE_SAME_WAY_DEG = 10.0  # two ways out this close in the image differ out of its plane
+
+
+class RouteHeuristicPolicy:
+    """Steer from the route observation alone (``EnvConfig.observation = "route"``): what a
+    policy can learn from those fields, with no simulator state.
+
+    At the next junction on the route the bend must favour the route's way out over the other
+    way nearest it (``route_turn_*`` against ``route_other_*``): fully to the left of the shaft
+    (D > 0, θ = 0) when the route lies left of that other way, fully right (θ = π) otherwise,
+    the mirror-safe poses (a bend in the image plane shows the largest |D|, and its mirror is
+    itself). The bend's current angle is |θ| = acos(D / A) (A: the largest |D| seen lately,
+    decaying by 0.8 a step) on the side ``bend_side`` says (0: in the image plane, done when
+    D has the wanted sign and most of A); the base turns by the angle left over the tip's
+    lag, plus half the backlash. Aligned, it pushes through the junction; else up to it. Off
+    the route it pulls back as far as ``route_off`` says; past the last junction it pushes the
+    ``route_remaining`` distance, in gentle pushes just after a junction (a caught ostium).
+    Where the route's way and the other look the same in the image (one leaves towards or away
+    from the camera), it leans the bend out of the plane (θ = ±90°, by ``bend_side``) and tries
+    the other side after each wrong entry: the one thing it remembers besides the amplitude.
+
+    It reads the env's configuration (the action scales, the camera's mm per px, the
+    catheter's calibration: slip, lag, backlash, gentle push), never its state.
+    """
+
+    def __init__(self, env):
+        from cathlog import constants as K
+        from cathlog.errors import ConfigError
+
+        env = env.unwrapped
+        if env.config.observation != K.OBS_ROUTE:
+            raise ConfigError(
+                f"--policy route-heuristic acts on the route observation, but the env's is "
+                f"{env.config.observation!r}; set observation = 'route' (--observation route)"
+            )
+        self._index = {name: i for i, name in enumerate(K.ROUTE_OBS_NAMES)}
+        c, cat = env.config, env.config.catheter
+        self._mm_per_px = env.camera.spec.mm_per_px
+        self._max_t, self._max_r = c.max_translation_mm, c.max_rotation_deg
+        self._slip, self._lag = cat.slip_factor, cat.rotation_lag
+        self._play_deg, self._gentle = cat.backlash_deg, cat.ostium_gentle_push_mm
+        self._hold = cat.ostium_hold_mm
+        self.reset()
+
+    def reset(self) -> None:
+        self._amplitude = 0.3  # largest |D| seen, in the bend_offset field's units
+        self._last_junction: float | None = None
+        self._since_junction_mm = math.inf
+        self._wrong_entries, self._off = 0, False  # entries into a wrong way so far
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        o = {name: float(obs[i]) for name, i in self._index.items()}
+        scale_mm = 400.0 * self._mm_per_px  # the route distances' unit (400 px), mm
+        d = o["bend_offset"]
+        # the bend's amplitude here: the largest |D| lately (walls squash it where it narrows)
+        self._amplitude = max(abs(d), 0.8 * self._amplitude, 0.2)
+        junction = o["route_junction"]
+        if self._last_junction is not None and junction > self._last_junction + 0.05:
+            self._since_junction_mm = 0.0  # the junction was passed (the next is farther)
+        self._last_junction = junction
+        if o["route_off"] > 0.0:
+            if not self._off:
+                self._wrong_entries += 1
+            self._off = True
+            back = (o["route_off"] * scale_mm + CLEARANCE_MM) / self._slip
+            return _action(-back / self._max_t, 0.0)
+        self._off = False
+        rotation_deg, aligned = self._turn(o, d)
+        if junction >= 1.0:  # past the last junction: push what is left of the route
+            push = o["route_remaining"] * scale_mm
+            if self._since_junction_mm < self._hold:
+                push = min(push, 0.9 * self._gentle)
+        else:
+            ahead = junction * scale_mm
+            push = ahead + ROUTE_PAST_MM if aligned else max(0.0, ahead - CLEARANCE_MM)
+        self._since_junction_mm += push
+        return _action(push / self._slip / self._max_t, rotation_deg / self._max_r)
+
+    def _turn(self, o: dict[str, float], d: float) -> tuple[float, bool]:
+        """(base rotation, deg; whether the bend is at its goal) for the next junction."""
+        if o["route_junction"] >= 1.0:
+            return 0.0, True
+        route = math.atan2(o["route_turn_sin"], o["route_turn_cos"])
+        side = o["bend_side"] if o["bend_side"] != 0.0 else 1.0
+        theta = side * math.acos(max(-1.0, min(1.0, d / self._amplitude)))
+        if o["route_other_cos"] == 0.0 and o["route_other_sin"] == 0.0:
+            want = 1.0 if o["route_turn_sin"] >= 0.0 else -1.0  # no other way seen
+        else:
+            other = math.atan2(o["route_other_sin"], o["route_other_cos"])
+            if abs(math.degrees(_wrap(route - other))) < ROUTE_SAME_WAY_DEG:
+                # the two ways look the same in the image: one leaves out of its plane. Lean
+                # the bend towards the camera, then, after each wrong entry, away and back
+                goal = math.pi / 2 * (1.0 if self._wrong_entries % 2 == 0 else -1.0)
+                if o["bend_side"] == 0.0:  # in the plane: which half is unknown; turn a quarter
+                    return math.copysign(90.0, goal), False
+                error = _wrap(goal - theta)
+                return self._base(error), abs(math.degrees(error)) < ROUTE_ALIGNED_DEG
+            want = 1.0 if _wrap(route - other) >= 0.0 else -1.0
+        if o["bend_side"] == 0.0 and want * d >= 0.6 * self._amplitude:
+            return 0.0, True  # in the image plane (or near it), on the wanted side
+        goal = 0.0 if want > 0 else side * math.pi
+        error = _wrap(goal - theta)
+        return self._base(error), abs(math.degrees(error)) < ROUTE_ALIGNED_DEG
+
+    def _base(self, error_rad: float) -> float:
+        """The base rotation (deg) that turns the tip by ``error_rad``: over the lag, and half
+        the backlash taken up on the way."""
+        if abs(math.degrees(error_rad)) < 5.0:
+            return 0.0
+        return math.degrees(error_rad) / self._lag + math.copysign(self._play_deg / 2.0, error_rad)

@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 
 from cathlog import constants as K
-from cathlog.control.policies import HeuristicPolicy, Policy, RandomPolicy
+from cathlog.control.policies import HeuristicPolicy, Policy, RandomPolicy, RouteHeuristicPolicy
 from cathlog.errors import ConfigError
 
-POLICIES = ("heuristic", "random")
+POLICIES = ("heuristic", "route-heuristic", "random")
 
 
 @dataclass(frozen=True)
@@ -62,6 +62,8 @@ def make_policy(name: str, env, seed: int | None = None) -> Policy:
     """A policy by name (``heuristic``, ``random``) or the path of an SB3 ``.zip``."""
     if name == "heuristic":
         return HeuristicPolicy(env)
+    if name == "route-heuristic":
+        return RouteHeuristicPolicy(env)
     if name == "random":
         return RandomPolicy(seed)
     if name.endswith(".zip"):

@@ -70,9 +70,12 @@ from cathlog.sim import families
 from cathlog.sim.camera import Camera, CameraConfig, Frame
 from cathlog.sim.catheter import CatheterConfig, CatheterSim
 from cathlog.sim.phantom import Phantom, load_phantom
+from cathlog.sim.route import PhantomRoute, locate_in_phantom, phantom_route, route_fields
 from cathlog.vision.perception import PerceptionConfig
+from cathlog.vision.roadmap import route_at
 
 NEXT_BIFURCATION_SCALE_PX = 400.0
+SIDE_DEADZONE_DEG = 10.0  # bend_side is 0 within this of the image plane (the expert's)
 # a pool's anatomies kept built (camera scene, roadmap) between resets; ~4 MB each at 960x720
 POOL_CACHE = 16
 
@@ -84,6 +87,9 @@ class EnvConfig:
     # built-in name, path to a cathlog.phantom/1 file, or family:NAME[?pool=N[&seed=K]]
     phantom: str = K.DEFAULT_PHANTOM
     obs_mode: str = "image"  # "image": perceived from the frame; "privileged": ground truth
+    # the observation's fields (cathlog.constants.OBS_VERSIONS): "paper12" the paper's 12,
+    # "route" those and where the route to the target goes (ROUTE_FIELDS, cathlog.sim.route)
+    observation: str = K.OBS_PAPER12
     max_steps: int = 20  # the paper: step count exceeding 20 ends the episode
     push_limit_mm: float = 500.0  # the paper: cumulative push over 500 mm ends it
     max_translation_mm: float = 15.0  # action 1.0 = this push per step
@@ -111,6 +117,11 @@ class EnvConfig:
         if self.obs_mode not in ("privileged", "image"):
             raise ConfigError(
                 f"obs_mode must be 'privileged' or 'image', got {self.obs_mode!r} (--obs-mode)"
+            )
+        if self.observation not in K.OBS_VERSIONS:
+            raise ConfigError(
+                f"observation must be one of {', '.join(map(repr, K.OBS_VERSIONS))}, got "
+                f"{self.observation!r} (--observation)"
             )
         if self.max_steps < 1:
             raise ConfigError(f"max_steps must be >= 1, got {self.max_steps}")
@@ -162,7 +173,8 @@ class BifurcationNavEnv(gym.Env):
         self.render_mode = render_mode
         self.metadata = {**self.metadata, "render_fps": config.camera_fps}
         self.action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
-        n = len(K.OBS_NAMES)
+        self.obs_names = K.obs_names(config.observation)
+        n = len(self.obs_names)
         # every field is normalised to about [-1, 1]; the insertion depth can reach a few route
         # lengths before the push limit ends the episode, so the bounds leave room
         self.observation_space = gym.spaces.Box(-10.0, 10.0, (n,), np.float32)
@@ -173,6 +185,12 @@ class BifurcationNavEnv(gym.Env):
             self.family = families.parse_family(config.phantom)
         self.generated: families.Generated | None = None  # the current anatomy, if drawn
         self._anatomies: OrderedDict[int, tuple] = OrderedDict()  # pool seed -> built parts
+        self._side = None  # image mode, route observation: the bend's side from the encoder
+        if config.observation == K.OBS_ROUTE and config.obs_mode == "image":
+            from cathlog.control.correction import BendSideEstimator
+
+            cat = config.catheter
+            self._side = BendSideEstimator(cat.backlash_deg, cat.rotation_lag)
         if self.family is not None:
             self._draw_anatomy(self.family.phantom_seed(0))
         else:
@@ -186,10 +204,12 @@ class BifurcationNavEnv(gym.Env):
         self._use(phantom, CatheterSim(phantom, self.config.catheter), *self._build(phantom))
 
     def _build(self, phantom: Phantom) -> tuple:
-        """The camera and the perceiver of ``phantom`` (the roadmap is found here)."""
+        """The camera, the perceiver (the roadmap is found here) and, with the route
+        observation, the route of ``phantom`` (planned once per anatomy)."""
         config = self.config
         camera = Camera(phantom, config.camera)
         perceiver = None
+        route = None
         if config.obs_mode == "image":
             from cathlog.vision.perception import Perceiver
 
@@ -201,11 +221,19 @@ class BifurcationNavEnv(gym.Env):
                 source=self,  # the env is the simulator's frame source: frame(), reacquire()
                 roadmap=camera.roadmap() if config.perception.junctions == "roadmap" else None,
             )
-        return camera, perceiver
+        if config.observation == K.OBS_ROUTE:
+            if perceiver is None:  # ground truth: the phantom's route, as the camera sees it
+                route = phantom_route(phantom, camera.to_px, camera.spec.mm_per_px)
+            elif perceiver.junction_map is not None:  # from the roadmap to the marked target
+                route = perceiver.junction_map.route_to(camera.to_px(phantom.target_point))
+        return camera, perceiver, route
 
-    def _use(self, phantom: Phantom, sim: CatheterSim, camera: Camera, perceiver) -> None:
+    def _use(
+        self, phantom: Phantom, sim: CatheterSim, camera: Camera, perceiver, route=None
+    ) -> None:
         config = self.config
         self.phantom, self.sim, self.camera, self.perceiver = phantom, sim, camera, perceiver
+        self._route_plan = route
         spec = camera.spec
         self._view = (
             config.view_x_px[0] * spec.width_px / 960.0,
@@ -251,6 +279,8 @@ class BifurcationNavEnv(gym.Env):
         self._clear_episode()
         if self.perceiver is not None:
             self.perceiver.reset()
+        if self._side is not None:
+            self._side.start(self.encoder_deg())
         self._distance = self._tree_distance()
         obs = self.observe(self._pose_for_obs())
         return obs, self._info({t: 0.0 for t in K.REWARD_TERMS}, failure="")
@@ -288,6 +318,8 @@ class BifurcationNavEnv(gym.Env):
         c = self.config
         extra = c.step_overhead_s if overhead_s is None else overhead_s
         duration = self.sim.act(translation_mm, rotation_deg, self.np_random) + extra
+        if self._side is not None:
+            self._side.moved(self.encoder_deg())
         frames = math.ceil(duration * c.camera_fps - 1e-9)
         self._sim_frames += frames
         self._frame = None
@@ -422,7 +454,26 @@ class BifurcationNavEnv(gym.Env):
             float(a[1]),
             self._steps / self.config.max_steps,
         )
+        if self.config.observation == K.OBS_ROUTE:
+            obs = obs + self._route_obs(pose)
         return np.array(obs, dtype=np.float32)
+
+    def _route_obs(self, pose: Pose2D) -> tuple[float, ...]:
+        """The ROUTE_FIELDS of ``pose`` (cathlog.sim.route): image mode locates the perceived
+        tip on the roadmap's route (held when it is off the roadmap) and estimates the bend's
+        side from the encoder and the perceived D; privileged mode uses the ground truth."""
+        plan = self._route_plan
+        if isinstance(plan, PhantomRoute):
+            arc, off = locate_in_phantom(plan, self.phantom, self.sim.tip_vessel, self.sim.tip_arc)
+            self._route_at = route_at(plan.route, arc, off)
+            side = _bend_side(self.sim.state.tip_angle)
+        else:
+            found = plan.locate(pose.tip_px) if plan is not None else None
+            if found is not None:
+                self._route_at = route_at(plan.route, *found)
+            self._side.observe(pose.bend_offset_px)
+            side = self._side.side(SIDE_DEADZONE_DEG)
+        return (*route_fields(self._route_at, pose.heading), float(side))
 
     def next_branch_mm(self) -> float:
         """Arc distance (mm) from the tip to the next branch point ahead in its vessel (inf)."""
@@ -458,6 +509,7 @@ class BifurcationNavEnv(gym.Env):
         self._step_moves = 0
         self._perceived = None
         self._last_perceived_pose: Pose2D | None = None
+        self._route_at = None  # the route observation's last location of the tip
 
     def _check_action(self, action) -> np.ndarray:
         a = np.asarray(action, dtype=np.float64)
@@ -539,3 +591,10 @@ def phantom_info(phantom: Phantom, generated: families.Generated | None = None) 
         "attempt": int(provenance.get("attempt", -1)),
         "version": str(provenance.get("version", "")),
     }
+
+
+def _bend_side(theta_rad: float) -> int:
+    """The ground truth of ``bend_side``: +1 towards the camera (sin θ > 0), -1 away, 0 within
+    SIDE_DEADZONE_DEG of the image plane (as cathlog.control.expert.bend_side)."""
+    s = math.sin(theta_rad)
+    return 0 if abs(s) <= math.sin(math.radians(SIDE_DEADZONE_DEG)) else (1 if s > 0 else -1)

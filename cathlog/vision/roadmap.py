@@ -28,7 +28,8 @@ Points are pixels ``(col, row)``; directions unit vectors in x-right, y-up.
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -577,6 +578,12 @@ class JunctionMap:
     to_junction: np.ndarray  # (K, n) px along the skeleton from each junction's node
     max_gap_px: float  # a tip farther than this from the skeleton has no foot on it
     region_px: np.ndarray  # (K,) px: a tip this near a junction's node is at its fork
+    # the skeleton graph itself, for route planning (:meth:`route_to`)
+    nodes_rc: np.ndarray | None = None  # (n, 2) int (row, col) of the skeleton's nodes
+    adjacency: object = None  # (n, n) sparse CSR, weighted by the step length, px
+    radius_px: np.ndarray | None = None  # (n,) px: the lumen's radius at each node
+    entry_node: int = -1
+    routes: dict = field(default_factory=dict)  # target node -> RouteMap, planned once
 
     @classmethod
     def build(
@@ -626,7 +633,20 @@ class JunctionMap:
             region_px=1.5 * dist[rc[nodes, 0], rc[nodes, 1]].astype(float)
             if nodes
             else np.zeros(0),
+            nodes_rc=rc,
+            adjacency=adj,
+            radius_px=dist[rc[:, 0], rc[:, 1]].astype(float),
+            entry_node=node_of(np.asarray(entry_px)),
         )
+
+    def route_to(self, target_px: np.ndarray) -> RouteMap | None:
+        """The route from the entry to ``target_px`` on this map's skeleton (:func:`plan_route`),
+        planned on the first call for a target and kept (an anatomy's route is planned once);
+        None when the target is off the roadmap or not connected to the entry."""
+        node = self._node(np.asarray(target_px, float))
+        if node not in self.routes:
+            self.routes[node] = plan_route(self, node)
+        return self.routes[node]
 
     def ahead(
         self,
@@ -712,3 +732,197 @@ def nearest_bifurcation_ahead(
     idx = np.nonzero(ahead)[0]
     best = int(idx[np.argmin(dist[idx])])
     return best, float(dist[best])
+
+
+# --- routes: from the entry to the marked target, along the roadmap ---------------------------
+
+ROUTE_CHORD_PX = 60.0  # a route's way into / out of a junction: the chord over this length, px
+
+
+@dataclass(frozen=True, eq=False)
+class Route:
+    """A route in the image from the entry to the target: a polyline and the junctions on it.
+
+    The same object whether it was planned on the roadmap's skeleton (:func:`plan_route`) or
+    projected from a phantom's centerlines (ground truth); the route observation is made of it
+    (:func:`route_at`)."""
+
+    points_px: np.ndarray  # (M, 2) px (col, row), from the entry to the target
+    arc_px: np.ndarray  # (M,) px along the polyline from the entry, increasing
+    junction_arc_px: np.ndarray  # (J,) px: where each junction on the route lies, sorted
+    allowance_px: np.ndarray  # (J,) px: how far before it its ostium begins
+    # (J, 2) unit x right / y up: per junction, the other way out nearest in angle to the
+    # route's (the way a tip aimed at the route would most likely take instead); (0, 0)
+    # where there is none
+    other_out: np.ndarray | None = None
+
+    @property
+    def length_px(self) -> float:
+        return float(self.arc_px[-1]) if len(self.arc_px) else 0.0
+
+    def point_at(self, s: float) -> np.ndarray:
+        """(col, row) px at arc ``s`` px (clamped to the route)."""
+        return np.array(
+            [
+                np.interp(s, self.arc_px, self.points_px[:, 0]),
+                np.interp(s, self.arc_px, self.points_px[:, 1]),
+            ]
+        )
+
+    def way(self, s0: float, s1: float) -> np.ndarray:
+        """Unit direction (x right, y up) of the chord from arc ``s0`` to ``s1`` px."""
+        d = px_to_xy(self.point_at(s1)) - px_to_xy(self.point_at(s0))
+        n = float(np.hypot(*d))
+        return np.array([1.0, 0.0]) if n < 1e-9 else d / n
+
+
+@dataclass(frozen=True)
+class RouteAt:
+    """Where the tip is relative to a route, and the next junction on it."""
+
+    off_px: float  # along the vessels from the tip back to the route, px (0: on it)
+    arc_px: float  # the tip's arc on the route, px (off it: where it left the route)
+    junction: int  # index of the next junction on the route (-1: none before the target)
+    junction_px: float  # along the vessels from the tip to that junction's ostium, px (inf)
+    way_in: np.ndarray  # (2,) unit x right / y up: the route's way into that junction
+    way_out: np.ndarray  # (2,) unit: the route's way out of it (the daughter, or straight on)
+    other_out: np.ndarray  # (2,) unit: the other way out nearest the route's; (0, 0) if none
+    remaining_px: float  # along the route from the tip to the target, px (+ off_px)
+
+
+def route_at(
+    route: Route, arc_px: float, off_px: float, chord_px: float = ROUTE_CHORD_PX
+) -> RouteAt:
+    """The tip at route arc ``arc_px`` (px; off the route: where it left it) and ``off_px`` off
+    it (px along the vessels): the next junction on the route beyond ``arc_px`` (the one it
+    left the route at, when off it) and the route's way into and out of it."""
+    ahead = np.nonzero(route.junction_arc_px > arc_px - (1.0 if off_px > 0 else 0.0))[0]
+    remaining = max(0.0, route.length_px - arc_px) + off_px
+    if len(ahead) == 0:
+        straight = route.way(arc_px, arc_px + chord_px)
+        return RouteAt(off_px, arc_px, -1, math.inf, straight, straight, np.zeros(2), remaining)
+    j = int(ahead[0])
+    s = float(route.junction_arc_px[j])
+    to_ostium = max(0.0, s - float(route.allowance_px[j]) - arc_px) if off_px <= 0 else 0.0
+    return RouteAt(
+        off_px=off_px,
+        arc_px=arc_px,
+        junction=j,
+        junction_px=off_px + to_ostium,
+        way_in=route.way(s - chord_px, s),
+        way_out=route.way(s, s + chord_px),
+        other_out=np.zeros(2) if route.other_out is None else route.other_out[j],
+        remaining_px=remaining,
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class RouteMap:
+    """A route planned on a :class:`JunctionMap`'s skeleton, and, per skeleton node, the way
+    back to it: the along-skeleton distance to the nearest route node and that node's arc on
+    the route. Locating the tip is then a lookup (:meth:`locate`)."""
+
+    route: Route
+    to_route_px: np.ndarray  # (n,) px along the skeleton from each node to the route
+    route_arc_px: np.ndarray  # (n,) px: the route arc of the route node nearest each node
+    tolerance_px: np.ndarray  # (n,) px: off the route by less than this counts as on it
+    junction_map: JunctionMap
+
+    def locate(self, tip_px: np.ndarray) -> tuple[float, float] | None:
+        """(the tip's route arc, px; how far off the route it is, px), or None when the tip is
+        off the roadmap. A tip that sits inside the route's lumen (nearer a daughter's
+        skeleton than its own vessel's, as a bent tip at a fork does) is on the route."""
+        node = self.junction_map._node(np.asarray(tip_px, float))
+        if node < 0 or not np.isfinite(self.to_route_px[node]):
+            return None
+        # off the route: how deep into the wrong vessel, beyond the route's own lumen
+        off = float(self.to_route_px[node] - self.tolerance_px[node])
+        off = 0.0 if off <= 0.0 else off
+        return float(self.route_arc_px[node]), off
+
+
+def plan_route(jmap: JunctionMap, target_node: int) -> RouteMap | None:
+    """Plan the route from ``jmap``'s entry node to ``target_node`` on its skeleton (the
+    shortest path: the skeleton is a tree, so it is the only one), with the map's junctions
+    that lie on it; None when the two are not connected. Built once per anatomy and target
+    (:meth:`JunctionMap.route_to` keeps it)."""
+    if jmap.adjacency is None or jmap.entry_node < 0 or target_node < 0:
+        return None
+    dist, pred = dijkstra(
+        jmap.adjacency, directed=False, indices=jmap.entry_node, return_predecessors=True
+    )
+    if not np.isfinite(dist[target_node]):
+        return None
+    path = [target_node]
+    while path[-1] != jmap.entry_node:
+        path.append(int(pred[path[-1]]))
+    path = np.array(path[::-1])
+    rc = jmap.nodes_rc
+    points = rc[path][:, ::-1].astype(float)  # (col, row)
+    arc = dist[path].astype(float)
+    to_route, _pred, source = dijkstra(
+        jmap.adjacency,
+        directed=False,
+        indices=path,
+        min_only=True,
+        return_predecessors=True,
+    )
+    route_arc = np.where(source >= 0, dist[np.maximum(source, 0)], np.nan)
+    # the route's lumen radius: a running median along it, so that a fork's wide disc does not
+    # count a daughter's first millimetres as on the route
+    radii = jmap.radius_px[path]
+    half = 30
+    running = np.array(
+        [np.median(radii[max(0, i - half) : i + half + 1]) for i in range(len(path))]
+    )
+    on_path = np.full(len(rc), -1)
+    on_path[path] = np.arange(len(path))
+    tolerance = running[on_path[np.maximum(source, 0)]] + 2.0
+    on_route = [
+        (k, float(route_arc[node]))
+        for k, node in enumerate(jmap._junction_nodes())
+        # on the route: its node on the route's skeleton, or within the lumen's radius of it
+        # (a daughter's junction sits on the parent's skeleton, a few px off a route that
+        # turns into that daughter); not at or beyond the target
+        if to_route[node] <= tolerance[node] and route_arc[node] < arc[-1] - 1.0
+    ]
+    junction_arc = [s for _, s in on_route]
+    allowance = [float(jmap.allowance_px[k]) for k, _ in on_route]
+    others = [
+        _other_way(jmap, k, s, junction_arc, to_route, route_arc, tolerance, points, arc)
+        for k, s in on_route
+    ]
+    order = np.argsort(junction_arc, kind="stable")
+    route = Route(
+        points_px=points,
+        arc_px=arc,
+        junction_arc_px=np.array(junction_arc, float)[order],
+        allowance_px=np.array(allowance, float)[order],
+        other_out=np.array(others, float).reshape(-1, 2)[order],
+    )
+    return RouteMap(route, to_route, route_arc, tolerance, jmap)
+
+
+def _other_way(jmap, k, s, arcs, to_route, route_arc, tolerance, points, arc) -> np.ndarray:
+    """Unit (x right, y up) direction, from junction ``k`` at route arc ``s``, of the skeleton
+    leaving it off the route nearest in angle to the route's way out ((0, 0): none): the
+    skeleton nodes a chord beyond the route's lumen from the junction, whose way back to
+    the route meets it at this junction (nearer it than the other junctions ``arcs``)."""
+    route = Route(points, arc, np.zeros(0), np.zeros(0))
+    out = route.way(s, s + ROUTE_CHORD_PX)
+    start = px_to_xy(route.point_at(s))
+    d = jmap.to_junction[k]
+    # a chord beyond the route's lumen (a wide parent holds a daughter's first chord)
+    reach = ROUTE_CHORD_PX + float(tolerance[jmap._junction_nodes()[k]])
+    near = (np.abs(d - reach) <= 2.0) & (to_route > tolerance)
+    # that meet the route nearer this junction than any other on it (``arcs``)
+    gap = np.abs(route_arc - s)
+    near &= gap <= tolerance
+    for other in arcs:
+        if other != s:
+            near &= gap <= np.abs(route_arc - other)
+    if not near.any():
+        return np.zeros(2)
+    rel = px_to_xy(jmap.nodes_rc[near][:, ::-1].astype(float)) - start
+    rel /= np.maximum(np.hypot(*rel.T), 1e-9)[:, None]
+    return rel[int(np.argmax(rel @ out))]
