@@ -37,8 +37,10 @@ class CheckpointPolicy:
     ``algorithm`` is the registered name a ``cathlog train`` checkpoint carries (``sac-eil``,
     ...), else the learner (``sac``, ``td3``)."""
 
-    def __init__(self, path: str):
-        from cathlog.train.checkpoint import load_checkpoint
+    def __init__(self, path: str, observation: str | None = None):
+        """``observation``: the env's observation version; a checkpoint trained on another is
+        refused (:func:`cathlog.train.checkpoint.check_observation`)."""
+        from cathlog.train.checkpoint import check_observation, load_checkpoint
 
         if not Path(path).is_file():
             raise ConfigError(
@@ -46,6 +48,8 @@ class CheckpointPolicy:
                 "of a .zip saved by stable-baselines3"
             )
         checkpoint = load_checkpoint(path, flag="--policy")
+        if observation is not None:
+            check_observation(checkpoint.info, observation, flag="--policy")
         self.model = checkpoint.model
         self.algorithm = checkpoint.info.algorithm
         self.learner = checkpoint.info.learner
@@ -67,7 +71,7 @@ def make_policy(name: str, env, seed: int | None = None) -> Policy:
     if name == "random":
         return RandomPolicy(seed)
     if name.endswith(".zip"):
-        return CheckpointPolicy(name)
+        return CheckpointPolicy(name, observation=env.unwrapped.config.observation)
     raise ConfigError(
         f"--policy must be one of {', '.join(POLICIES)} or a stable-baselines3 .zip, got {name!r}"
     )

@@ -367,7 +367,7 @@ def _write_meta(root: Path, config: ConvertConfig, sources, per_source, counts) 
         "config": dataclasses.asdict(config),
         "select": config.select,
         "images": config.images,
-        "obs_names": list(sources[0].names[s.KEY_OBS_NAMES]),
+        **F.observation_meta(sources[0].names[s.KEY_OBS_NAMES]),
         "action_names": list(sources[0].names[s.KEY_ACTION_NAMES]),
         "reward_terms": list(sources[0].names[s.KEY_REWARD_TERMS]),
         "phantom": sources[0].phantom,

@@ -46,6 +46,13 @@ def to_rgb(frame: np.ndarray, shape: tuple[int, int, int]) -> np.ndarray:
     return np.ascontiguousarray(frame)
 
 
+def observation_meta(obs_names: tuple[str, ...] | list[str]) -> dict[str, Any]:
+    """The dataset's observation layout for its cathlog metadata: the field names of
+    ``observation.state`` and their observation version (cathlog.constants.OBS_VERSIONS;
+    "" for names no version has), so a dataset says which env fields it holds."""
+    return {"obs_version": K.obs_version_of(obs_names), "obs_names": list(obs_names)}
+
+
 def _vector(dtype: str, names: tuple[str, ...] | list[str]) -> dict[str, Any]:
     return {"dtype": dtype, "shape": (len(names),), "names": list(names)}
 

@@ -45,6 +45,7 @@ from typing import Any
 
 import numpy as np
 
+from cathlog import constants as K
 from cathlog.errors import RecordingError
 from cathlog.record import schema as s
 from cathlog.record.frames import FrameConfig
@@ -101,6 +102,14 @@ def _run_metadata(run: Mapping[str, Any] | None, seed: int | None) -> dict[str, 
 def _names_metadata(names: Mapping[str, tuple[str, ...]] | None) -> dict[str, str]:
     merged = {**s.DEFAULT_NAMES, **(names or {})}
     return {key: json.dumps(list(values)) for key, values in merged.items()}
+
+
+def _observation_names(config: Mapping[str, Any] | None) -> dict[str, tuple[str, ...]]:
+    """The observation's field names of the env the config records (its ``env.observation``
+    version, cathlog.constants.OBS_VERSIONS; "paper12" where it has none)."""
+    env = (config or {}).get("env")
+    version = env.get("observation", K.OBS_PAPER12) if isinstance(env, Mapping) else None
+    return {s.KEY_OBS_NAMES: K.obs_names(version)} if version in K.OBS_VERSIONS else {}
 
 
 class Recorder:
@@ -235,7 +244,7 @@ class Recorder:
             },
             s.META_VERSIONS: {d: _package_version(d) for d in s.VERSIONED_DISTRIBUTIONS},
             s.META_CONFIG: {s.KEY_CONFIG_JSON: config_json},
-            s.META_NAMES: _names_metadata(names),
+            s.META_NAMES: _names_metadata({**_observation_names(config), **(names or {})}),
             s.META_RUN: _run_metadata(run, seed),
             s.META_FRAMES: self.frames.metadata(),
         }

@@ -42,6 +42,7 @@ from typing import Any
 
 import numpy as np
 
+from cathlog import constants as K
 from cathlog.errors import CheckpointError
 
 META_MEMBER = "cathlog-checkpoint.json"
@@ -66,6 +67,9 @@ class CheckpointInfo:
     episode: int = -1  # episodes trained when saved; -1 unknown
     config: dict[str, Any] = field(default_factory=dict)  # the TrainConfig as saved ({} if none)
     has_discriminator: bool = False
+    # the observation version its policy acts on (cathlog.constants.OBS_VERSIONS); checkpoints
+    # saved before versions were recorded are "paper12", the only observation there was
+    observation: str = K.OBS_PAPER12
 
     @property
     def seed(self) -> int | None:
@@ -107,6 +111,7 @@ def save_checkpoint(
         "algorithm": algorithm,
         "learner": learner,
         "episode": episode,
+        "observation": observation_of(config),
         "config": config,
     }
     with zipfile.ZipFile(buf, mode="a") as archive:
@@ -120,6 +125,26 @@ def save_checkpoint(
     tmp.write_bytes(buf.getvalue())
     os.replace(tmp, path)
     return path
+
+
+def observation_of(config: dict[str, Any]) -> str:
+    """The observation version of a training config's env ("paper12" where it has none)."""
+    env = config.get("env") if isinstance(config, dict) else None
+    return str(env.get("observation") or K.OBS_PAPER12) if isinstance(env, dict) else K.OBS_PAPER12
+
+
+def check_observation(info: CheckpointInfo, observation: str, flag: str = "--checkpoint") -> None:
+    """Refuse to act with a checkpoint on another observation than the one it was trained on:
+    its network would read other fields (or as many fields meaning other things)."""
+    if info.observation == observation:
+        return
+    trained = K.OBS_VERSIONS.get(info.observation)
+    fields = f"{len(trained)} fields" if trained else "fields this cathlog does not know"
+    raise CheckpointError(
+        f"{flag} {info.path}: trained on observation {info.observation!r} ({fields}), but this "
+        f"env's observation is {observation!r} ({len(K.obs_names(observation))} fields); run it "
+        f"with --observation {info.observation}, or train a checkpoint on {observation!r}"
+    )
 
 
 # --- reading -------------------------------------------------------------------------------------
@@ -213,6 +238,7 @@ def read_checkpoint_info(
             episode=int(meta.get("episode", -1)),
             config=dict(meta.get("config") or {}),
             has_discriminator=DISCRIMINATOR_MEMBER in archive.namelist(),
+            observation=str(meta.get("observation") or K.OBS_PAPER12),
         )
 
 
@@ -254,6 +280,7 @@ def load_checkpoint(
         episode=int(meta.get("episode", -1)),
         config=dict(meta.get("config") or {}),
         has_discriminator=disc_state is not None,
+        observation=str(meta.get("observation") or K.OBS_PAPER12),
     )
     return Checkpoint(info=info, model=model, discriminator_state=disc_state)
 

@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from cathlog import constants as K
 from cathlog.errors import ConfigError
 from cathlog.train.config import TrainConfig
 from cathlog.train.expert_data import ExpertData, load_expert_data
@@ -232,7 +233,7 @@ def train(config: TrainConfig, *, expert: ExpertData | None = None) -> TrainResu
     start = time.monotonic()
     spec = config.spec
     if spec.needs_expert_data and expert is None:
-        expert = load_expert_data(config.expert_data)
+        expert = load_expert_data(config.expert_data, K.obs_names(config.env.observation))
     out = prepare_out(config.out_dir, config.overwrite)
     write_json_atomic(out / CONFIG_FILE, config.to_dict())
     clock = TrainClock()

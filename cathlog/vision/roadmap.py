@@ -796,7 +796,9 @@ def route_at(
     """The tip at route arc ``arc_px`` (px; off the route: where it left it) and ``off_px`` off
     it (px along the vessels): the next junction on the route beyond ``arc_px`` (the one it
     left the route at, when off it) and the route's way into and out of it."""
-    ahead = np.nonzero(route.junction_arc_px > arc_px - (1.0 if off_px > 0 else 0.0))[0]
+    ahead = np.nonzero(route.junction_arc_px > arc_px)[0]
+    if off_px > 0 and len(route.junction_arc_px):  # the junction nearest where it left
+        ahead = np.argsort(np.abs(route.junction_arc_px - arc_px), kind="stable")
     remaining = max(0.0, route.length_px - arc_px) + off_px
     if len(ahead) == 0:
         straight = route.way(arc_px, arc_px + chord_px)

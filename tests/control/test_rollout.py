@@ -48,7 +48,9 @@ def test_a_trained_sb3_checkpoint_acts_as_a_policy(tmp_path):
 
 def test_unknown_policy_and_missing_checkpoint_are_clear(tmp_path):
     env = _env()
-    with pytest.raises(ConfigError, match="--policy must be one of heuristic, random"):
+    with pytest.raises(
+        ConfigError, match="--policy must be one of heuristic, route-heuristic, random"
+    ):
         make_policy("greedy", env)
     with pytest.raises(ConfigError, match="no such checkpoint"):
         make_policy(str(tmp_path / "none.zip"), env)
@@ -76,3 +78,25 @@ def test_cathlog_sim_runs_a_checkpoint_as_cathlog_record_does(tmp_path, capsys):
     assert "no such checkpoint" in capsys.readouterr().err
     assert main([*argv, "--policy", "greedy"]) == 2
     assert ".zip" in capsys.readouterr().err
+
+
+def test_the_route_heuristic_steers_from_the_route_fields_alone():
+    from cathlog.control.policies import RouteHeuristicPolicy
+
+    with pytest.raises(ConfigError, match="--observation route"):
+        RouteHeuristicPolicy(BifurcationNavEnv(phantom="renal", obs_mode="privileged"))
+    env = BifurcationNavEnv(phantom="renal", obs_mode="privileged", observation="route")
+    policy = make_policy("route-heuristic", env)
+
+    # it keeps the env's configuration, never the env (whose state it could read)
+    assert not any(isinstance(v, BifurcationNavEnv) for v in vars(policy).values())
+    wins = 0
+    for seed in range(4):
+        obs, _ = env.reset(seed=7000 + seed)
+        policy.reset()
+        done = False
+        while not done:
+            obs, _, terminated, truncated, info = env.step(policy.act(obs))
+            done = terminated or truncated
+        wins += bool(info["is_success"])
+    assert wins >= 3  # measured 20/20 on renal (benchmarks/bench_route.py)
