@@ -229,6 +229,8 @@ def _action(translation: float, rotation: float) -> np.ndarray:
 ROUTE_PAST_MM = 8.0  # push this far beyond a junction's ostium to cross it
 ROUTE_ALIGNED_DEG = 25.0  # the bend this near its goal orientation: push through the junction
 ROUTE_SAME_WAY_DEG = 10.0  # two ways out this close in the image differ out of its plane
+ROUTE_RETRY_LEAN_DEG = (0.0, 35.0, -35.0, 60.0, -60.0)  # the bend's lean, try after try, deg
+ROUTE_MIN_LEAN = math.radians(12.0)  # bend_side != 0: at least this far off the plane, rad
 
 
 class RouteHeuristicPolicy:
@@ -245,9 +247,12 @@ class RouteHeuristicPolicy:
     lag, plus half the backlash. Aligned, it pushes through the junction; else up to it. Off
     the route it pulls back as far as ``route_off`` says; past the last junction it pushes the
     ``route_remaining`` distance, in gentle pushes just after a junction (a caught ostium).
-    Where the route's way and the other look the same in the image (one leaves towards or away
-    from the camera), it leans the bend out of the plane (θ = ±90°, by ``bend_side``) and tries
-    the other side after each wrong entry: the one thing it remembers besides the amplitude.
+    A daughter tilted out of the image plane may miss an in-plane bend: after each wrong entry
+    (``route_off`` rising from 0) the next try leans the bend out of the plane, towards then
+    away from the camera (ROUTE_RETRY_LEAN_DEG, by ``bend_side``). Where the route's way and
+    the other look the same in the image (one leaves towards or away from the camera), it
+    leans the bend ±90°, alternating. The count of wrong entries and the amplitude are all it
+    remembers: a policy without memory would need them in its fields.
 
     It reads the env's configuration (the action scales, the camera's mm per px, the
     catheter's calibration: slip, lag, backlash, gentle push), never its state.
@@ -277,13 +282,14 @@ class RouteHeuristicPolicy:
         self._last_junction: float | None = None
         self._since_junction_mm = math.inf
         self._wrong_entries, self._off = 0, False  # entries into a wrong way so far
+        self._turned = 0.0  # the way the base last turned (+1, -1; 0 not yet)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         o = {name: float(obs[i]) for name, i in self._index.items()}
         scale_mm = 400.0 * self._mm_per_px  # the route distances' unit (400 px), mm
         d = o["bend_offset"]
         # the bend's amplitude here: the largest |D| lately (walls squash it where it narrows)
-        self._amplitude = max(abs(d), 0.8 * self._amplitude, 0.2)
+        self._amplitude = max(abs(d), 0.9 * self._amplitude, 0.2)
         junction = o["route_junction"]
         if self._last_junction is not None and junction > self._last_junction + 0.05:
             self._since_junction_mm = 0.0  # the junction was passed (the next is farther)
@@ -311,8 +317,13 @@ class RouteHeuristicPolicy:
         if o["route_junction"] >= 1.0:
             return 0.0, True
         route = math.atan2(o["route_turn_sin"], o["route_turn_cos"])
-        side = o["bend_side"] if o["bend_side"] != 0.0 else 1.0
-        theta = side * math.acos(max(-1.0, min(1.0, d / self._amplitude)))
+        if o["bend_side"] == 0.0:  # in the image plane: D's sign tells which way it leans
+            theta = 0.0 if d >= 0.0 else math.pi
+        else:
+            # off the plane by more than bend_side's dead zone, whatever D / A says
+            angle = max(math.acos(max(-1.0, min(1.0, d / self._amplitude))), ROUTE_MIN_LEAN)
+            theta = o["bend_side"] * min(angle, math.pi - ROUTE_MIN_LEAN)
+        tries = self._wrong_entries
         if o["route_other_cos"] == 0.0 and o["route_other_sin"] == 0.0:
             want = 1.0 if o["route_turn_sin"] >= 0.0 else -1.0  # no other way seen
         else:
@@ -320,21 +331,28 @@ class RouteHeuristicPolicy:
             if abs(math.degrees(_wrap(route - other))) < ROUTE_SAME_WAY_DEG:
                 # the two ways look the same in the image: one leaves out of its plane. Lean
                 # the bend towards the camera, then, after each wrong entry, away and back
-                goal = math.pi / 2 * (1.0 if self._wrong_entries % 2 == 0 else -1.0)
-                if o["bend_side"] == 0.0:  # in the plane: which half is unknown; turn a quarter
-                    return math.copysign(90.0, goal), False
+                goal = math.pi / 2 * (1.0 if tries % 2 == 0 else -1.0)
                 error = _wrap(goal - theta)
                 return self._base(error), abs(math.degrees(error)) < ROUTE_ALIGNED_DEG
             want = 1.0 if _wrap(route - other) >= 0.0 else -1.0
-        if o["bend_side"] == 0.0 and want * d >= 0.6 * self._amplitude:
+        # in the plane first; after each wrong entry, leaning more towards or away from the
+        # camera (a daughter tilted out of the plane: its ostium misses an in-plane bend)
+        lean = math.radians(ROUTE_RETRY_LEAN_DEG[tries % len(ROUTE_RETRY_LEAN_DEG)])
+        if lean == 0.0 and o["bend_side"] == 0.0 and want * d >= 0.6 * self._amplitude:
             return 0.0, True  # in the image plane (or near it), on the wanted side
-        goal = 0.0 if want > 0 else side * math.pi
+        goal = lean if want > 0 else math.pi - lean
         error = _wrap(goal - theta)
         return self._base(error), abs(math.degrees(error)) < ROUTE_ALIGNED_DEG
 
     def _base(self, error_rad: float) -> float:
-        """The base rotation (deg) that turns the tip by ``error_rad``: over the lag, and half
-        the backlash taken up on the way."""
+        """The base rotation (deg) that turns the tip by ``error_rad``: over the lag, plus the
+        backlash taken up on the way (all of it turning back, none turning on the same way,
+        half while the last turn's way is unknown)."""
         if abs(math.degrees(error_rad)) < 5.0:
             return 0.0
-        return math.degrees(error_rad) / self._lag + math.copysign(self._play_deg / 2.0, error_rad)
+        sign = math.copysign(1.0, error_rad)
+        play = self._play_deg * (
+            0.5 if self._turned == 0 else (0.0 if sign == self._turned else 1.0)
+        )
+        self._turned = sign
+        return math.degrees(error_rad) / self._lag + sign * play
