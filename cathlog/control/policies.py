@@ -231,6 +231,8 @@ ROUTE_ALIGNED_DEG = 25.0  # the bend this near its goal orientation: push throug
 ROUTE_SAME_WAY_DEG = 10.0  # two ways out this close in the image differ out of its plane
 ROUTE_RETRY_LEAN_DEG = (0.0, 35.0, -35.0, 60.0, -60.0)  # the bend's lean, try after try, deg
 ROUTE_MIN_LEAN = math.radians(12.0)  # bend_side != 0: at least this far off the plane, rad
+ROUTE_IN_PLANE = 0.9  # |D| at least this share of its amplitude: the bend is in the plane
+ROUTE_PROBE_DEG = 30.0  # the turn that lets bend_side's estimate see the side, deg
 
 
 class RouteHeuristicPolicy:
@@ -317,6 +319,10 @@ class RouteHeuristicPolicy:
         if o["route_junction"] >= 1.0:
             return 0.0, True
         route = math.atan2(o["route_turn_sin"], o["route_turn_cos"])
+        if o["bend_side"] == 0.0 and abs(d) < ROUTE_IN_PLANE * self._amplitude:
+            # no side, yet the bend is out of the plane: the side is unknown (the estimate needs
+            # the bend turned): turn it a little and look again
+            return self._base(math.radians(ROUTE_PROBE_DEG)), False
         if o["bend_side"] == 0.0:  # in the image plane: D's sign tells which way it leans
             theta = 0.0 if d >= 0.0 else math.pi
         else:

@@ -225,7 +225,13 @@ class BifurcationNavEnv(gym.Env):
             if perceiver is None:  # ground truth: the phantom's route, as the camera sees it
                 route = phantom_route(phantom, camera.to_px, camera.spec.mm_per_px)
             elif perceiver.junction_map is not None:  # from the roadmap to the marked target
-                route = perceiver.junction_map.route_to(camera.to_px(phantom.target_point))
+                # on the route within the bend's largest offset of it (plus the tip's width)
+                near = (config.catheter.max_offset_mm + config.catheter.diameter_mm) / (
+                    camera.spec.mm_per_px
+                )
+                route = perceiver.junction_map.route_to(
+                    camera.to_px(phantom.target_point), near_px=near
+                )
         return camera, perceiver, route
 
     def _use(

@@ -39,7 +39,7 @@ def phantom_route(phantom: Phantom, to_px, mm_per_px: float) -> PhantomRoute:
     to the target, projected (``to_px``: (3,) mm -> (2,) px), with every branch point on it."""
     names = phantom.route()
     exits = [phantom.vessels[child].branch_arc for child in names[1:]] + [phantom.target.arc_mm]
-    points, arcs, junction_mm, others = [], [], [], []
+    points, arcs, junction_mm, others, reaches = [], [], [], [], []
     for i, (vid, exit_mm) in enumerate(zip(names, exits, strict=True)):
         v = phantom.vessels[vid]
         s = np.append(np.arange(0.0, exit_mm, 1.0), exit_mm)
@@ -52,7 +52,10 @@ def phantom_route(phantom: Phantom, to_px, mm_per_px: float) -> PhantomRoute:
         junction_mm.append(bs)
         for b in bs:
             route_way = nxt if (nxt is not None and b == exit_mm) else None
-            others.append(_other_way(phantom, vid, b, route_way, to_px, mm_per_px))
+            # the ways out are chords beyond the parent's lumen, as on the roadmap
+            reach = ROUTE_CHORD_PX + v.radius(b) / mm_per_px
+            reaches.append(reach)
+            others.append(_other_way(phantom, vid, b, route_way, to_px, reach * mm_per_px))
     polyline = np.concatenate(points)
     steps = np.hypot(*np.diff(polyline, axis=0).T)
     arc_px = np.concatenate([[0.0], np.cumsum(steps)])
@@ -70,6 +73,7 @@ def phantom_route(phantom: Phantom, to_px, mm_per_px: float) -> PhantomRoute:
         np.array(j_px, float)[order],
         np.zeros(len(j_px)),
         np.array(others, float).reshape(-1, 2)[order],
+        np.array(reaches, float)[order],
     )
     return PhantomRoute(route, tuple(names), tuple(exits), tuple(arcs), route_px, mm_per_px)
 
@@ -126,11 +130,11 @@ def _way_px(to_px, a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def _other_way(
-    phantom: Phantom, vid: str, b: float, route_way: str | None, to_px, mm_per_px: float
+    phantom: Phantom, vid: str, b: float, route_way: str | None, to_px, chord_mm: float
 ) -> np.ndarray:
     """The other way out at branch arc ``b`` of ``vid`` (the route takes ``route_way``; None:
-    straight on) nearest in angle to the route's, in the image; (0, 0) when there is none."""
-    chord_mm = ROUTE_CHORD_PX * mm_per_px
+    straight on) nearest in angle to the route's, in the image, each the chord over
+    ``chord_mm`` (mm) along its vessel; (0, 0) when there is none."""
     v = phantom.vessels[vid]
     start = v.point(b)
     ways = {

@@ -639,14 +639,15 @@ class JunctionMap:
             entry_node=node_of(np.asarray(entry_px)),
         )
 
-    def route_to(self, target_px: np.ndarray) -> RouteMap | None:
-        """The route from the entry to ``target_px`` on this map's skeleton (:func:`plan_route`),
-        planned on the first call for a target and kept (an anatomy's route is planned once);
-        None when the target is off the roadmap or not connected to the entry."""
-        node = self._node(np.asarray(target_px, float))
-        if node not in self.routes:
-            self.routes[node] = plan_route(self, node)
-        return self.routes[node]
+    def route_to(self, target_px: np.ndarray, near_px: float = math.inf) -> RouteMap | None:
+        """The route from the entry to ``target_px`` on this map's skeleton (:func:`plan_route`;
+        ``near_px`` as there), planned on the first call for a target and kept (an anatomy's
+        route is planned once); None when the target is off the roadmap or not connected to
+        the entry."""
+        key = (self._node(np.asarray(target_px, float)), float(near_px))
+        if key not in self.routes:
+            self.routes[key] = plan_route(self, key[0], near_px)
+        return self.routes[key]
 
     def ahead(
         self,
@@ -755,6 +756,10 @@ class Route:
     # route's (the way a tip aimed at the route would most likely take instead); (0, 0)
     # where there is none
     other_out: np.ndarray | None = None
+    # (J,) px: the chord each junction's way out is measured over: ROUTE_CHORD_PX beyond the
+    # parent's lumen (a daughter's first stretch inside a wide parent says little of where it
+    # goes); None: ROUTE_CHORD_PX
+    reach_px: np.ndarray | None = None
 
     @property
     def length_px(self) -> float:
@@ -812,7 +817,7 @@ def route_at(
         junction=j,
         junction_px=off_px + to_ostium,
         way_in=route.way(s - chord_px, s),
-        way_out=route.way(s, s + chord_px),
+        way_out=route.way(s, s + (chord_px if route.reach_px is None else route.reach_px[j])),
         other_out=np.zeros(2) if route.other_out is None else route.other_out[j],
         remaining_px=remaining,
     )
@@ -831,23 +836,24 @@ class RouteMap:
     junction_map: JunctionMap
 
     def locate(self, tip_px: np.ndarray) -> tuple[float, float] | None:
-        """(the tip's route arc, px; how far off the route it is, px), or None when the tip is
-        off the roadmap. A tip that sits inside the route's lumen (nearer a daughter's
-        skeleton than its own vessel's, as a bent tip at a fork does) is on the route."""
+        """(the tip's route arc, px; how far off the route it is along the skeleton, px), or
+        None when the tip is off the roadmap. A tip nearest a skeleton node within
+        ``tolerance_px`` of the route (a bent tip beside its centerline, nearer a daughter's
+        skeleton at a fork) is on the route."""
         node = self.junction_map._node(np.asarray(tip_px, float))
         if node < 0 or not np.isfinite(self.to_route_px[node]):
             return None
-        # off the route: how deep into the wrong vessel, beyond the route's own lumen
-        off = float(self.to_route_px[node] - self.tolerance_px[node])
-        off = 0.0 if off <= 0.0 else off
-        return float(self.route_arc_px[node]), off
+        off = float(self.to_route_px[node])
+        return float(self.route_arc_px[node]), (0.0 if off <= self.tolerance_px[node] else off)
 
 
-def plan_route(jmap: JunctionMap, target_node: int) -> RouteMap | None:
+def plan_route(jmap: JunctionMap, target_node: int, near_px: float = math.inf) -> RouteMap | None:
     """Plan the route from ``jmap``'s entry node to ``target_node`` on its skeleton (the
     shortest path: the skeleton is a tree, so it is the only one), with the map's junctions
     that lie on it; None when the two are not connected. Built once per anatomy and target
-    (:meth:`JunctionMap.route_to` keeps it)."""
+    (:meth:`JunctionMap.route_to` keeps it). A tip counts as on the route within the route's
+    lumen radius of it, and at most ``near_px`` (px; the catheter's largest bend offset: a
+    wide parent's lumen would hide a tip gone past the junction where the route leaves it)."""
     if jmap.adjacency is None or jmap.entry_node < 0 or target_node < 0:
         return None
     dist, pred = dijkstra(
@@ -895,14 +901,16 @@ def plan_route(jmap: JunctionMap, target_node: int) -> RouteMap | None:
         for k, s in on_route
     ]
     order = np.argsort(junction_arc, kind="stable")
+    reach = [ROUTE_CHORD_PX + float(tolerance[jmap._junction_nodes()[k]]) for k, _ in on_route]
     route = Route(
         points_px=points,
         arc_px=arc,
         junction_arc_px=np.array(junction_arc, float)[order],
         allowance_px=np.array(allowance, float)[order],
         other_out=np.array(others, float).reshape(-1, 2)[order],
+        reach_px=np.array(reach, float)[order],
     )
-    return RouteMap(route, to_route, route_arc, tolerance, jmap)
+    return RouteMap(route, to_route, route_arc, np.minimum(tolerance, near_px), jmap)
 
 
 def _other_way(jmap, k, s, arcs, to_route, route_arc, tolerance, points, arc) -> np.ndarray:
@@ -911,11 +919,11 @@ def _other_way(jmap, k, s, arcs, to_route, route_arc, tolerance, points, arc) ->
     skeleton nodes a chord beyond the route's lumen from the junction, whose way back to
     the route meets it at this junction (nearer it than the other junctions ``arcs``)."""
     route = Route(points, arc, np.zeros(0), np.zeros(0))
-    out = route.way(s, s + ROUTE_CHORD_PX)
-    start = px_to_xy(route.point_at(s))
-    d = jmap.to_junction[k]
     # a chord beyond the route's lumen (a wide parent holds a daughter's first chord)
     reach = ROUTE_CHORD_PX + float(tolerance[jmap._junction_nodes()[k]])
+    out = route.way(s, s + reach)
+    start = px_to_xy(route.point_at(s))
+    d = jmap.to_junction[k]
     near = (np.abs(d - reach) <= 2.0) & (to_route > tolerance)
     # that meet the route nearer this junction than any other on it (``arcs``)
     gap = np.abs(route_arc - s)

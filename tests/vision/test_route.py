@@ -55,7 +55,7 @@ def test_a_tip_in_the_wrong_way_is_off_the_route_by_how_deep_it_went(side_branch
     start_row = plan.route.points_px[0, 1]  # the skeleton's end, a little above the entry
     assert on is not None and on[1] == 0.0 and on[0] == pytest.approx(start_row - 300, abs=3)
     arc, off = plan.locate(np.array([150.0, 60.0]))  # went on up the parent past it
-    assert off == pytest.approx(points[0, 1] - 60 - 20, abs=25)  # minus the lumen's radius
+    assert off == pytest.approx(points[0, 1] - 60, abs=25)  # along the skeleton
     at = route_at(plan.route, arc, off)
     assert at.junction == 0 and at.junction_px == off  # the junction it left the route at
     straight = jm.route_to(np.array([150.0, 20.0]))  # a route straight on up the parent
