@@ -249,6 +249,9 @@ class RouteHeuristicPolicy:
     lag, plus half the backlash. Aligned, it pushes through the junction; else up to it. Off
     the route it pulls back as far as ``route_off`` says; past the last junction it pushes the
     ``route_remaining`` distance, in gentle pushes just after a junction (a caught ostium).
+    Just after an aimed push through a junction, a tip less than a bend length off the route
+    gets one more gentle push before it is pulled back (a tip that entered its daughter shows
+    beside it in the image until its bend is in).
     A daughter tilted out of the image plane may miss an in-plane bend: after each wrong entry
     (``route_off`` rising from 0) the next try leans the bend out of the plane, towards then
     away from the camera (ROUTE_RETRY_LEAN_DEG, by ``bend_side``). Where the route's way and
@@ -276,7 +279,7 @@ class RouteHeuristicPolicy:
         self._max_t, self._max_r = c.max_translation_mm, c.max_rotation_deg
         self._slip, self._lag = cat.slip_factor, cat.rotation_lag
         self._play_deg, self._gentle = cat.backlash_deg, cat.ostium_gentle_push_mm
-        self._hold = cat.ostium_hold_mm
+        self._hold, self._bend_mm = cat.ostium_hold_mm, cat.bend_length_mm
         self.reset()
 
     def reset(self) -> None:
@@ -285,6 +288,7 @@ class RouteHeuristicPolicy:
         self._since_junction_mm = math.inf
         self._wrong_entries, self._off = 0, False  # entries into a wrong way so far
         self._turned = 0.0  # the way the base last turned (+1, -1; 0 not yet)
+        self._confirming = False  # the last push was the gentle look after a junction
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         o = {name: float(obs[i]) for name, i in self._index.items()}
@@ -296,12 +300,22 @@ class RouteHeuristicPolicy:
         if self._last_junction is not None and junction > self._last_junction + 0.05:
             self._since_junction_mm = 0.0  # the junction was passed (the next is farther)
         self._last_junction = junction
+        confirming, self._confirming = self._confirming, False
         if o["route_off"] > 0.0:
-            if not self._off:
+            if not self._off:  # a new excursion off the route: a wrong entry, or not yet in
+                self._off = True
                 self._wrong_entries += 1
-            self._off = True
+                near = o["route_off"] * scale_mm < self._bend_mm
+                if near and self._since_junction_mm < self._bend_mm:
+                    # a junction just passed and at most a bend length off: a tip that entered
+                    # its daughter shows beside it until its bend is in; push once, gently
+                    self._confirming = True
+                    self._since_junction_mm = math.inf
+                    return _action(0.9 * self._gentle / self._slip / self._max_t, 0.0)
             back = (o["route_off"] * scale_mm + CLEARANCE_MM) / self._slip
             return _action(-back / self._max_t, 0.0)
+        if confirming:  # it was in the daughter after all
+            self._wrong_entries -= 1
         self._off = False
         rotation_deg, aligned = self._turn(o, d)
         if junction >= 1.0:  # past the last junction: push what is left of the route

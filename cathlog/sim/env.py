@@ -57,7 +57,6 @@ from __future__ import annotations
 
 import hashlib
 import math
-from collections import OrderedDict
 from dataclasses import dataclass, field, replace
 from typing import Any, ClassVar
 
@@ -76,8 +75,11 @@ from cathlog.vision.roadmap import route_at
 
 NEXT_BIFURCATION_SCALE_PX = 400.0
 SIDE_DEADZONE_DEG = 10.0  # bend_side is 0 within this of the image plane (the expert's)
-# a pool's anatomies kept built (camera scene, roadmap) between resets; ~4 MB each at 960x720
-POOL_CACHE = 16
+# a pool's anatomies kept built (camera scene, roadmap, route) between resets: the first this
+# many drawn stay (measured ~22 MB each at 960x720: a pool of 20 stays whole in ~0.5 GB); a
+# larger pool builds the others anew at each reset (evicting would make a pool that cycles
+# through its seeds miss every time, as least-recently-used eviction did)
+POOL_CACHE = 24
 
 
 @dataclass(frozen=True)
@@ -184,7 +186,7 @@ class BifurcationNavEnv(gym.Env):
         if phantom is None and families.is_family(config.phantom):
             self.family = families.parse_family(config.phantom)
         self.generated: families.Generated | None = None  # the current anatomy, if drawn
-        self._anatomies: OrderedDict[int, tuple] = OrderedDict()  # pool seed -> built parts
+        self._anatomies: dict[int, tuple] = {}  # pool seed -> built parts (POOL_CACHE)
         self._side = None  # image mode, route observation: the bend's side from the encoder
         if config.observation == K.OBS_ROUTE and config.obs_mode == "image":
             from cathlog.control.correction import BendSideEstimator
@@ -252,7 +254,7 @@ class BifurcationNavEnv(gym.Env):
         self._phantom_info = phantom_info(phantom, self.generated)
 
     def _draw_anatomy(self, seed: int) -> None:
-        """Switch to the family's anatomy of ``seed`` (a pool's stay built, up to POOL_CACHE)."""
+        """Switch to the family's anatomy of ``seed`` (a pool's first POOL_CACHE stay built)."""
         if self.generated is not None and self.generated.seed == seed:
             return
         cached = self._anatomies.get(seed)
@@ -261,12 +263,8 @@ class BifurcationNavEnv(gym.Env):
             phantom = generated.phantom
             sim = CatheterSim(phantom, self.config.catheter)
             cached = (generated, sim, *self._build(phantom))
-            if self.family.pool:
+            if self.family.pool and len(self._anatomies) < POOL_CACHE:
                 self._anatomies[seed] = cached
-                while len(self._anatomies) > POOL_CACHE:
-                    self._anatomies.popitem(last=False)
-        else:
-            self._anatomies.move_to_end(seed)
         self.generated = cached[0]
         self._use(cached[0].phantom, *cached[1:])
 

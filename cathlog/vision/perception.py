@@ -131,17 +131,19 @@ class Perceiver:
         self.config = config
         self.source = source
         self.bend_px = float(bend_px)
+        skeleton = None
         if config.junctions == "roadmap" and roadmap is not None:
             self.roadmap = roadmap_junctions(roadmap)
             self.bifurcations_px = self.roadmap.points_px
             lumens, allowance = self.roadmap.vessel_mask, self.roadmap.allowance_px
+            skeleton = self.roadmap.skeleton  # thinned once per anatomy, used twice
         else:
             self.roadmap = None
             self.bifurcations_px = find_bifurcations(vessel_mask)
             lumens, allowance = vessel_mask, None
         # distances to junctions along the vessels in the image, away from the entry
         self.junction_map = (
-            JunctionMap.build(lumens, self.bifurcations_px, entry_px, allowance)
+            JunctionMap.build(lumens, self.bifurcations_px, entry_px, allowance, skeleton=skeleton)
             if config.along_vessel
             else None
         )

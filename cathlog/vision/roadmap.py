@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
+from scipy.ndimage import median_filter
 from scipy.sparse.csgraph import connected_components, dijkstra
 from skimage.morphology import remove_small_holes, remove_small_objects
 
@@ -411,6 +412,9 @@ class RoadmapJunctions:
     allowance_px: np.ndarray
     vessel_mask: np.ndarray  # (H, W) bool, the lumens segmented from the image
     excess: np.ndarray  # (H, W) float32, the shading excess on the skeleton (NaN elsewhere)
+    # the lumens' pruned skeleton and distance transform (padded by one pixel), which
+    # JunctionMap.build reuses instead of thinning the same mask again; None if none
+    skeleton: tuple[np.ndarray, np.ndarray] | None = None
 
 
 def optical_depth(image: np.ndarray, config: RoadmapConfig | None = None) -> np.ndarray:
@@ -465,11 +469,16 @@ def roadmap_junctions(
     kinds = [KIND_FORK] * len(forks) + [KIND_SHADING] * len(kept)
     radii = [r for _, r in forks] + [c.shading_allowance_px] * len(kept)
     if not points:
-        return RoadmapJunctions(np.zeros((0, 2)), (), np.zeros(0), mask, excess)
+        return RoadmapJunctions(np.zeros((0, 2)), (), np.zeros(0), mask, excess, (skel, dist))
     pts = np.array(points, dtype=float)
     order = np.lexsort((pts[:, 0], pts[:, 1]))
     return RoadmapJunctions(
-        pts[order], tuple(kinds[i] for i in order), np.array(radii)[order], mask, excess
+        pts[order],
+        tuple(kinds[i] for i in order),
+        np.array(radii)[order],
+        mask,
+        excess,
+        (skel, dist),
     )
 
 
@@ -595,12 +604,18 @@ class JunctionMap:
         *,
         min_branch_px: float = 10.0,
         spur_relative: float = 2.0,
+        skeleton: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> JunctionMap | None:
-        """None when the mask has no skeleton (then use :func:`nearest_bifurcation_ahead`)."""
+        """None when the mask has no skeleton (then use :func:`nearest_bifurcation_ahead`).
+        ``skeleton``: the mask's pruned skeleton and distance transform, padded by one pixel,
+        as :func:`roadmap_junctions` made them with the same thresholds (RoadmapJunctions.
+        skeleton): reused, not recomputed."""
         from scipy.ndimage import distance_transform_edt
 
         mask = np.asarray(vessel_mask, bool)
-        skel, dist = _skeleton(mask, min_branch_px, spur_relative, 64)
+        if skeleton is None:
+            skeleton = _skeleton(mask, min_branch_px, spur_relative, 64)
+        skel, dist = skeleton
         skel, dist = skel[1:-1, 1:-1], dist[1:-1, 1:-1]
         rc, adj = skeleton_graph(skel)
         if len(rc) < 2:
@@ -878,11 +893,7 @@ def plan_route(jmap: JunctionMap, target_node: int, near_px: float = math.inf) -
     route_arc = np.where(source >= 0, dist[np.maximum(source, 0)], np.nan)
     # the route's lumen radius: a running median along it, so that a fork's wide disc does not
     # count a daughter's first millimetres as on the route
-    radii = jmap.radius_px[path]
-    half = 30
-    running = np.array(
-        [np.median(radii[max(0, i - half) : i + half + 1]) for i in range(len(path))]
-    )
+    running = median_filter(jmap.radius_px[path], size=61, mode="nearest")
     on_path = np.full(len(rc), -1)
     on_path[path] = np.arange(len(path))
     tolerance = running[on_path[np.maximum(source, 0)]] + 2.0
