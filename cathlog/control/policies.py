@@ -252,10 +252,6 @@ class RouteHeuristicPolicy:
     Just after an aimed push through a junction, a tip less than a bend length off the route
     gets one more gentle push before it is pulled back (a tip that entered its daughter shows
     beside it in the image until its bend is in).
-    Past the last junction, a push that does not shorten the route, or the target reached in
-    the image while the episode goes on, means the tip is in a way the image cannot tell from
-    the route's (a daughter running over its parent): it pulls back to before the junction and
-    counts a wrong entry.
     A daughter tilted out of the image plane may miss an in-plane bend: after each wrong entry
     (``route_off`` rising from 0) the next try leans the bend out of the plane, towards then
     away from the camera (ROUTE_RETRY_LEAN_DEG, by ``bend_side``). Where the route's way and
@@ -293,8 +289,6 @@ class RouteHeuristicPolicy:
         self._wrong_entries, self._off = 0, False  # entries into a wrong way so far
         self._turned = 0.0  # the way the base last turned (+1, -1; 0 not yet)
         self._confirming = False  # the last push was the gentle look after a junction
-        self._pushed_mm = 0.0  # the last push commanded on the route, mm
-        self._remaining = self._before = 1.0  # route_remaining: last read, before the junction
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         o = {name: float(obs[i]) for name, i in self._index.items()}
@@ -323,31 +317,15 @@ class RouteHeuristicPolicy:
         if confirming:  # it was in the daughter after all
             self._wrong_entries -= 1
         self._off = False
-        remaining, pushed = o["route_remaining"], self._pushed_mm
-        self._pushed_mm = 0.0
-        if junction < 1.0:
-            self._before = remaining  # the route left before its last junction
-        elif remaining * scale_mm < 1.0 or (
-            pushed >= 3.0 and (self._remaining - remaining) * scale_mm < 0.25 * pushed
-        ):
-            # at the target in the image, and the episode goes on; or pushed, and the route
-            # did not get shorter: in a way the image cannot tell from the route's (a daughter
-            # over its parent, towards or away from the camera); back before the junction
-            self._wrong_entries += 1
-            self._remaining = remaining
-            back = max(0.0, self._before - remaining) * scale_mm + CLEARANCE_MM
-            return _action(-back / self._slip / self._max_t, 0.0)
-        self._remaining = remaining
         rotation_deg, aligned = self._turn(o, d)
         if junction >= 1.0:  # past the last junction: push what is left of the route
-            push = remaining * scale_mm
+            push = o["route_remaining"] * scale_mm
             if self._since_junction_mm < self._hold:
                 push = min(push, 0.9 * self._gentle)
         else:
             ahead = junction * scale_mm
             push = ahead + ROUTE_PAST_MM if aligned else max(0.0, ahead - CLEARANCE_MM)
         self._since_junction_mm += push
-        self._pushed_mm = min(push / self._slip, self._max_t)
         return _action(push / self._slip / self._max_t, rotation_deg / self._max_r)
 
     def _turn(self, o: dict[str, float], d: float) -> tuple[float, bool]:

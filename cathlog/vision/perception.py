@@ -143,14 +143,7 @@ class Perceiver:
             lumens, allowance = vessel_mask, None
         # distances to junctions along the vessels in the image, away from the entry
         self.junction_map = (
-            JunctionMap.build(
-                lumens,
-                self.bifurcations_px,
-                entry_px,
-                allowance,
-                skeleton=skeleton,
-                kinds=self.roadmap.kinds if self.roadmap is not None else (),
-            )
+            JunctionMap.build(lumens, self.bifurcations_px, entry_px, allowance, skeleton=skeleton)
             if config.along_vessel
             else None
         )

@@ -592,8 +592,7 @@ class JunctionMap:
     adjacency: object = None  # (n, n) sparse CSR, weighted by the step length, px
     radius_px: np.ndarray | None = None  # (n,) px: the lumen's radius at each node
     entry_node: int = -1
-    routes: dict = field(default_factory=dict)  # (target node, near_px) -> RouteMap, once
-    kinds: tuple[str, ...] = ()  # KIND_FORK / KIND_SHADING per junction, when known
+    routes: dict = field(default_factory=dict)  # target node -> RouteMap, planned once
 
     @classmethod
     def build(
@@ -606,13 +605,11 @@ class JunctionMap:
         min_branch_px: float = 10.0,
         spur_relative: float = 2.0,
         skeleton: tuple[np.ndarray, np.ndarray] | None = None,
-        kinds: tuple[str, ...] = (),
     ) -> JunctionMap | None:
         """None when the mask has no skeleton (then use :func:`nearest_bifurcation_ahead`).
         ``skeleton``: the mask's pruned skeleton and distance transform, padded by one pixel,
         as :func:`roadmap_junctions` made them with the same thresholds (RoadmapJunctions.
-        skeleton): reused, not recomputed. ``kinds``: each junction's kind (RoadmapJunctions.
-        kinds), for route planning."""
+        skeleton): reused, not recomputed."""
         from scipy.ndimage import distance_transform_edt
 
         mask = np.asarray(vessel_mask, bool)
@@ -655,7 +652,6 @@ class JunctionMap:
             adjacency=adj,
             radius_px=dist[rc[:, 0], rc[:, 1]].astype(float),
             entry_node=node_of(np.asarray(entry_px)),
-            kinds=tuple(kinds),
         )
 
     def route_to(self, target_px: np.ndarray, near_px: float = math.inf) -> RouteMap | None:
@@ -915,14 +911,6 @@ def plan_route(jmap: JunctionMap, target_node: int, near_px: float = math.inf) -
         _other_way(jmap, k, s, junction_arc, to_route, route_arc, tolerance, points, arc)
         for k, s in on_route
     ]
-    for i, (k, s) in enumerate(on_route):
-        if not others[i].any() and k < len(jmap.kinds) and jmap.kinds[k] == KIND_SHADING:
-            # a daughter seen only by its shading runs over its parent: in the image the other
-            # way looks like the route's own (one of the two leaves out of the image plane)
-            route = Route(points, arc, np.zeros(0), np.zeros(0))
-            others[i] = route.way(
-                s, s + ROUTE_CHORD_PX + float(tolerance[jmap._junction_nodes()[k]])
-            )
     order = np.argsort(junction_arc, kind="stable")
     reach = [ROUTE_CHORD_PX + float(tolerance[jmap._junction_nodes()[k]]) for k, _ in on_route]
     route = Route(
