@@ -43,7 +43,7 @@ ROUTE_FIELDS: tuple[tuple[str, str], ...] = (
     # how far the tip's heading (the bend's projected direction) is from that way out
     # the way a tip aimed at the route would most likely take instead (the other way out
     # nearest in angle to the route's): the bend must favour the route over it
-    ("route_other_cos", "cos of that other way out relative to the way in; 0, 0 when none"),
+    ("route_other_cos", "cos of the other way out nearest the route's, to the way in; 0, 0: none"),
     ("route_other_sin", "sin of that angle, > 0 left"),
     ("route_heading_cos", "cos of the angle from the tip heading to the route's way out there"),
     ("route_heading_sin", "sin of that angle, > 0 when the way out is left of the heading"),
