@@ -13,7 +13,9 @@ The robot rotates first, then translates.
 position, tip heading, bend offset D, vector to the target, distance to the next bifurcation,
 insertion depth, previous action, step fraction. It is computed from a 2D pose — here the
 ground truth (``obs_mode="privileged"``); the perception module supplies a perceived pose
-through the same :class:`Pose2D` (see :meth:`BifurcationNavEnv.observe`).
+through the same :class:`Pose2D` (see :meth:`BifurcationNavEnv.observe`). With
+``observation="route"`` the ten :data:`cathlog.constants.ROUTE_FIELDS` follow (where the route
+to the marked target goes: :mod:`cathlog.sim.route`, docs/observation.md).
 
 **Reward** (paper III-A: sparse terminal signals plus distance shaping), each term in
 ``info["reward_<term>"]``:
