@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 from cathlog import constants as K
 from cathlog.commands._flags import ConfigFlags
@@ -20,6 +20,9 @@ from cathlog.sim.env import BifurcationNavEnv
 @dataclass(frozen=True)
 class SimConfig:
     phantom: str = K.DEFAULT_PHANTOM  # built-in name, JSON path or family:NAME[?pool=N]
+    # the observation's fields: paper12 (the paper's 12) or route (+ the route to the target,
+    # docs/observation.md); --policy route-heuristic needs route
+    observation: str = field(default=K.OBS_PAPER12, metadata={"choices": tuple(K.OBS_VERSIONS)})
     episodes: int = 10  # how many episodes (numbered from 0)
     policy: str = "heuristic"  # heuristic | random | PATH.zip (a trained checkpoint)
     seed: int = 0  # base seed; episode i (from 0) is reset with seed + i
@@ -47,7 +50,7 @@ def main(args: argparse.Namespace) -> int:
     from cathlog.train.policy import make_policy
 
     config = FLAGS.build(args)
-    env = BifurcationNavEnv(phantom=config.phantom)
+    env = BifurcationNavEnv(phantom=config.phantom, observation=config.observation)
     policy = make_policy(config.policy, env, config.seed)
     results = []
     for r in run_episodes(env, policy, config.episodes, config.seed):

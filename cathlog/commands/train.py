@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 
+from cathlog import constants as K
 from cathlog.commands._flags import ConfigFlags, Flag
 from cathlog.train.algorithms import ALGORITHMS
 from cathlog.train.config import CROSSING_CHOICES, FRAME_CHOICES, TrainConfig, apply_overrides
@@ -34,6 +35,12 @@ FLAGS = ConfigFlags(
             "env.obs_mode",
             choices=("image", "privileged"),
             help="observations from the camera image or ground truth (ablation)",
+        ),
+        Flag(
+            "env.observation",
+            choices=tuple(K.OBS_VERSIONS),
+            help="the observation's fields: paper12 (the paper's 12) or route (+ the route to "
+            "the target, docs/observation.md)",
         ),
         Flag(
             "expert_data",

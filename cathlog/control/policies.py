@@ -18,6 +18,8 @@ from typing import Protocol
 
 import numpy as np
 
+from cathlog import constants as K
+from cathlog.errors import ConfigError
 from cathlog.sim.env import BifurcationNavEnv
 
 DECISION_MARGIN = 0.12  # plan a push across a junction only with this much agreement to spare
@@ -222,3 +224,154 @@ def _wrap(angle: float) -> float:
 
 def _action(translation: float, rotation: float) -> np.ndarray:
     return np.clip(np.array([translation, rotation], dtype=np.float32), -1.0, 1.0)
+
+
+# --- the route heuristic: the route observation's fields alone --------------------------------
+
+ROUTE_PAST_MM = 8.0  # push this far beyond a junction's ostium to cross it
+ROUTE_ALIGNED_DEG = 25.0  # the bend this near its goal orientation: push through the junction
+ROUTE_SAME_WAY_DEG = 10.0  # two ways out this close in the image differ out of its plane
+ROUTE_RETRY_LEAN_DEG = (0.0, 35.0, -35.0, 60.0, -60.0)  # the bend's lean, try after try, deg
+ROUTE_MIN_LEAN = math.radians(12.0)  # bend_side != 0: at least this far off the plane, rad
+ROUTE_IN_PLANE = 0.9  # |D| at least this share of its amplitude: the bend is in the plane
+ROUTE_PROBE_DEG = 30.0  # the turn that lets bend_side's estimate see the side, deg
+
+
+class RouteHeuristicPolicy:
+    """Steer from the route observation alone (``EnvConfig.observation = "route"``): what a
+    policy can learn from those fields, with no simulator state.
+
+    At the next junction on the route the bend must favour the route's way out over the other
+    way nearest it (``route_turn_*`` against ``route_other_*``): fully to the left of the shaft
+    (D > 0, θ = 0) when the route lies left of that other way, fully right (θ = π) otherwise,
+    the mirror-safe poses (a bend in the image plane shows the largest |D|, and its mirror is
+    itself). The bend's current angle is |θ| = acos(D / A) (A: the largest |D| seen lately,
+    decaying by 0.8 a step) on the side ``bend_side`` says (0: in the image plane, done when
+    D has the wanted sign and most of A); the base turns by the angle left over the tip's
+    lag, plus half the backlash. Aligned, it pushes through the junction; else up to it. Off
+    the route it pulls back as far as ``route_off`` says; past the last junction it pushes the
+    ``route_remaining`` distance, in gentle pushes just after a junction (a caught ostium).
+    Just after an aimed push through a junction, a tip less than a bend length off the route
+    gets one more gentle push before it is pulled back (a tip that entered its daughter shows
+    beside it in the image until its bend is in).
+    A daughter tilted out of the image plane may miss an in-plane bend: after each wrong entry
+    (``route_off`` rising from 0) the next try leans the bend out of the plane, towards then
+    away from the camera (ROUTE_RETRY_LEAN_DEG, by ``bend_side``). Where the route's way and
+    the other look the same in the image (one leaves towards or away from the camera), it
+    leans the bend ±90°, alternating. The count of wrong entries and the amplitude are all it
+    remembers: a policy without memory would need them in its fields.
+
+    It reads the env's configuration (the action scales, the camera's mm per px, the
+    catheter's calibration: slip, lag, backlash, gentle push), never its state.
+    """
+
+    def __init__(self, env):
+        env = env.unwrapped
+        if env.config.observation != K.OBS_ROUTE:
+            raise ConfigError(
+                f"--policy route-heuristic acts on the route observation, but the env's is "
+                f"{env.config.observation!r}; set observation = 'route' (--observation route)"
+            )
+        self._index = {name: i for i, name in enumerate(K.ROUTE_OBS_NAMES)}
+        c, cat = env.config, env.config.catheter
+        self._mm_per_px = env.camera.spec.mm_per_px
+        self._max_t, self._max_r = c.max_translation_mm, c.max_rotation_deg
+        self._slip, self._lag = cat.slip_factor, cat.rotation_lag
+        self._play_deg, self._gentle = cat.backlash_deg, cat.ostium_gentle_push_mm
+        self._hold, self._bend_mm = cat.ostium_hold_mm, cat.bend_length_mm
+        self.reset()
+
+    def reset(self) -> None:
+        self._amplitude = 0.3  # largest |D| seen, in the bend_offset field's units
+        self._last_junction: float | None = None
+        self._since_junction_mm = math.inf
+        self._wrong_entries, self._off = 0, False  # entries into a wrong way so far
+        self._turned = 0.0  # the way the base last turned (+1, -1; 0 not yet)
+        self._confirming = False  # the last push was the gentle look after a junction
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        o = {name: float(obs[i]) for name, i in self._index.items()}
+        scale_mm = 400.0 * self._mm_per_px  # the route distances' unit (400 px), mm
+        d = o["bend_offset"]
+        # the bend's amplitude here: the largest |D| lately (walls squash it where it narrows)
+        self._amplitude = max(abs(d), 0.9 * self._amplitude, 0.2)
+        junction = o["route_junction"]
+        if self._last_junction is not None and junction > self._last_junction + 0.05:
+            self._since_junction_mm = 0.0  # the junction was passed (the next is farther)
+        self._last_junction = junction
+        confirming, self._confirming = self._confirming, False
+        if o["route_off"] > 0.0:
+            if not self._off:  # a new excursion off the route: a wrong entry, or not yet in
+                self._off = True
+                self._wrong_entries += 1
+                near = o["route_off"] * scale_mm < self._bend_mm
+                if near and self._since_junction_mm < self._bend_mm:
+                    # a junction just passed and at most a bend length off: a tip that entered
+                    # its daughter shows beside it until its bend is in; push once, gently
+                    self._confirming = True
+                    self._since_junction_mm = math.inf
+                    return _action(0.9 * self._gentle / self._slip / self._max_t, 0.0)
+            back = (o["route_off"] * scale_mm + CLEARANCE_MM) / self._slip
+            return _action(-back / self._max_t, 0.0)
+        if confirming:  # it was in the daughter after all
+            self._wrong_entries -= 1
+        self._off = False
+        rotation_deg, aligned = self._turn(o, d)
+        if junction >= 1.0:  # past the last junction: push what is left of the route
+            push = o["route_remaining"] * scale_mm
+            if self._since_junction_mm < self._hold:
+                push = min(push, 0.9 * self._gentle)
+        else:
+            ahead = junction * scale_mm
+            push = ahead + ROUTE_PAST_MM if aligned else max(0.0, ahead - CLEARANCE_MM)
+        self._since_junction_mm += push
+        return _action(push / self._slip / self._max_t, rotation_deg / self._max_r)
+
+    def _turn(self, o: dict[str, float], d: float) -> tuple[float, bool]:
+        """(base rotation, deg; whether the bend is at its goal) for the next junction."""
+        if o["route_junction"] >= 1.0:
+            return 0.0, True
+        route = math.atan2(o["route_turn_sin"], o["route_turn_cos"])
+        if o["bend_side"] == 0.0 and abs(d) < ROUTE_IN_PLANE * self._amplitude:
+            # no side, yet the bend is out of the plane: the side is unknown (the estimate needs
+            # the bend turned): turn it a little and look again
+            return self._base(math.radians(ROUTE_PROBE_DEG)), False
+        if o["bend_side"] == 0.0:  # in the image plane: D's sign tells which way it leans
+            theta = 0.0 if d >= 0.0 else math.pi
+        else:
+            # off the plane by more than bend_side's dead zone, whatever D / A says
+            angle = max(math.acos(max(-1.0, min(1.0, d / self._amplitude))), ROUTE_MIN_LEAN)
+            theta = o["bend_side"] * min(angle, math.pi - ROUTE_MIN_LEAN)
+        tries = self._wrong_entries
+        if o["route_other_cos"] == 0.0 and o["route_other_sin"] == 0.0:
+            want = 1.0 if o["route_turn_sin"] >= 0.0 else -1.0  # no other way seen
+        else:
+            other = math.atan2(o["route_other_sin"], o["route_other_cos"])
+            if abs(math.degrees(_wrap(route - other))) < ROUTE_SAME_WAY_DEG:
+                # the two ways look the same in the image: one leaves out of its plane. Lean
+                # the bend towards the camera, then, after each wrong entry, away and back
+                goal = math.pi / 2 * (1.0 if tries % 2 == 0 else -1.0)
+                error = _wrap(goal - theta)
+                return self._base(error), abs(math.degrees(error)) < ROUTE_ALIGNED_DEG
+            want = 1.0 if _wrap(route - other) >= 0.0 else -1.0
+        # in the plane first; after each wrong entry, leaning more towards or away from the
+        # camera (a daughter tilted out of the plane: its ostium misses an in-plane bend)
+        lean = math.radians(ROUTE_RETRY_LEAN_DEG[tries % len(ROUTE_RETRY_LEAN_DEG)])
+        if lean == 0.0 and o["bend_side"] == 0.0 and want * d >= 0.6 * self._amplitude:
+            return 0.0, True  # in the image plane (or near it), on the wanted side
+        goal = lean if want > 0 else math.pi - lean
+        error = _wrap(goal - theta)
+        return self._base(error), abs(math.degrees(error)) < ROUTE_ALIGNED_DEG
+
+    def _base(self, error_rad: float) -> float:
+        """The base rotation (deg) that turns the tip by ``error_rad``: over the lag, plus the
+        backlash taken up on the way (all of it turning back, none turning on the same way,
+        half while the last turn's way is unknown)."""
+        if abs(math.degrees(error_rad)) < 5.0:
+            return 0.0
+        sign = math.copysign(1.0, error_rad)
+        play = self._play_deg * (
+            0.5 if self._turned == 0 else (0.0 if sign == self._turned else 1.0)
+        )
+        self._turned = sign
+        return math.degrees(error_rad) / self._lag + sign * play

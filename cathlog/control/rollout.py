@@ -8,10 +8,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from cathlog import constants as K
-from cathlog.control.policies import HeuristicPolicy, Policy, RandomPolicy
+from cathlog.control.policies import HeuristicPolicy, Policy, RandomPolicy, RouteHeuristicPolicy
 from cathlog.errors import ConfigError
 
-POLICIES = ("heuristic", "random")
+POLICIES = ("heuristic", "route-heuristic", "random")
 
 
 @dataclass(frozen=True)
@@ -34,6 +34,8 @@ def make_policy(name: str, env, seed: int | None = None) -> Policy:
     loaded by :func:`cathlog.train.policy.make_policy`, which falls back to this one."""
     if name == "heuristic":
         return HeuristicPolicy(env)
+    if name == "route-heuristic":
+        return RouteHeuristicPolicy(env)
     if name == "random":
         return RandomPolicy(seed)
     if name.endswith(".zip"):

@@ -60,6 +60,9 @@ class RecordConfig:
     expert: Literal["oracle", "human"] = "oracle"
     episodes: int = 10  # how many episodes to record (numbered from 0)
     phantom: str = K.DEFAULT_PHANTOM  # built-in name, JSON path or family:NAME[?pool=N]
+    # the observation's fields: paper12 (the paper's 12) or route (+ the route to the target,
+    # docs/observation.md); --policy route-heuristic needs route
+    observation: str = field(default=K.OBS_PAPER12, metadata={"choices": tuple(K.OBS_VERSIONS)})
     seed: int = 0  # episode i (from 0) is reset with seed + i
     out: str = ""  # run folder; "" = recordings/record-<policy>-<phantom>-seed<seed>
     overwrite: bool = False  # replace an existing recording in the folder
@@ -174,7 +177,7 @@ def run(
     """Record ``config.episodes`` episodes; returns the one-line summary's numbers.
     ``load_policy`` makes the policy from ``config.policy``: the scripted ones by default;
     pass :func:`cathlog.train.policy.make_policy` to record a checkpoint's (``PATH.zip``)."""
-    env = BifurcationNavEnv(phantom=config.phantom)
+    env = BifurcationNavEnv(phantom=config.phantom, observation=config.observation)
     out = config.out_dir
     split = config.episodes_per_file or None
     path = out if split else out / RUN_FILE

@@ -15,7 +15,7 @@ import numpy as np
 from cathlog.control import rollout
 from cathlog.control.policies import Policy
 from cathlog.errors import ConfigError
-from cathlog.train.checkpoint import load_checkpoint
+from cathlog.train.checkpoint import check_observation, load_checkpoint
 
 
 class CheckpointPolicy:
@@ -25,13 +25,17 @@ class CheckpointPolicy:
     ``algorithm`` is the registered name a ``cathlog train`` checkpoint carries (``sac-eil``,
     ...), else the learner (``sac``, ``td3``)."""
 
-    def __init__(self, path: str):
+    def __init__(self, path: str, observation: str | None = None):
+        """``observation``: the env's observation version; a checkpoint trained on another is
+        refused (:func:`cathlog.train.checkpoint.check_observation`)."""
         if not Path(path).is_file():
             raise ConfigError(
                 f"--policy {path!r}: no such checkpoint; give heuristic, random or the path "
                 "of a .zip saved by stable-baselines3"
             )
         checkpoint = load_checkpoint(path, flag="--policy")
+        if observation is not None:
+            check_observation(checkpoint.info, observation, flag="--policy")
         self.model = checkpoint.model
         self.algorithm = checkpoint.info.algorithm
         self.learner = checkpoint.info.learner
@@ -47,5 +51,5 @@ class CheckpointPolicy:
 def make_policy(name: str, env, seed: int | None = None) -> Policy:
     """A policy by name (``heuristic``, ``random``) or the path of an SB3 ``.zip``."""
     if name.endswith(".zip"):
-        return CheckpointPolicy(name)
+        return CheckpointPolicy(name, observation=env.unwrapped.config.observation)
     return rollout.make_policy(name, env, seed)

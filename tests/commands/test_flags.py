@@ -15,15 +15,15 @@ from cathlog.errors import ConfigError
 
 # every verb's flags as the README and the tests use them (sorted; positionals by name)
 FLAGS = {
-    "sim": "--episodes --json --phantom --policy --seed",
+    "sim": "--episodes --json --observation --phantom --policy --seed",
     "demo": "--episodes --out --phantom --seed",
     "bench": "--phantom --rounds --steps name",
     "vision train": "--base-channels --batch-size --crop-px --depth --originals --out "
     "--overwrite --seed --steps",
     "vision eval": "--frames --no-roi --noise-scale --seed --segmenter",
     "record": "--bifurcation-error --compression --episodes --episodes-per-file --expert --fast "
-    "--frame-every --frames --jpeg-quality --key-quality --no-key-frames --out --overwrite "
-    "--phantom --png-level --policy --seed --video-crf --video-preset",
+    "--frame-every --frames --jpeg-quality --key-quality --no-key-frames --observation --out "
+    "--overwrite --phantom --png-level --policy --seed --video-crf --video-preset",
     "recover": "--out/-o --overwrite file",
     "convert": "--fps --image-scale --images --out --overwrite --quiet --recover --repo-id "
     "--select sources",
@@ -38,7 +38,8 @@ FLAGS = {
     "phantom generate": "--check --check-episodes --count --family --jobs --max-seeds --no-sheet "
     "--out --overwrite --seed",
     "train": "--algo --bifurcation-error --checkpoint-every --device --episodes --expert-data "
-    "--frame-every --frames --obs-mode --out --overwrite --phantom --quiet --seed --set",
+    "--frame-every --frames --obs-mode --observation --out --overwrite --phantom --quiet --seed "
+    "--set",
     "eval": "--checkpoint --episodes --frame-every --frames --out --overwrite --phantom --quiet "
     "--seed",
     "experiment": "--algos --backend --env-set --episodes --eval-episodes --eval-frames "
