@@ -27,6 +27,8 @@ from __future__ import annotations
 
 import math
 import sys
+import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -34,7 +36,15 @@ import cv2
 import numpy as np
 
 from cathlog.control.demonstrator import make_demonstrator
-from cathlog.control.expert import Expert, ExpertTarget, Junction, bend_side, render_pose
+from cathlog.control.expert import (
+    Expert,
+    ExpertTarget,
+    Junction,
+    OracleConfig,
+    bend_side,
+    render_pose,
+)
+from cathlog.control.expert_input import Candidate, ExpertInput, Prompt, TerminalInput
 from cathlog.control.pose_source import PoseSource, make_pose_source
 from cathlog.control.rollout import EpisodeResult, run_episode
 
@@ -52,7 +62,7 @@ class HumanExpert(Expert):
     """Asks a person for the target pose (see the module docstring).
 
     Args:
-        input: where answers are read from (default ``sys.stdin``).
+        input: where answers are read from (default ``sys.stdin``), when ``chooser`` is None.
         output: where prompts and progress go (default ``sys.stdout``).
         image_dir: folder for the PNG files (created).
         candidates: number of candidate poses offered (bend angles 360 / n apart).
@@ -60,6 +70,14 @@ class HumanExpert(Expert):
         push_mm: default push past the designated pose, mm (crosses the junction).
         pose_source: extracts D and the tip from candidate images; default vision.
         max_tries: unreadable answers before the junction is skipped.
+        chooser: the :class:`~cathlog.control.expert_input.ExpertInput` that answers
+            (default a :class:`~cathlog.control.expert_input.TerminalInput` on ``input``);
+            a :class:`~cathlog.control.expert_input.ScriptedInput` answers through the same
+            path.
+        view: write the annotated junction view (``..._view.png``) the prompt points to.
+        max_ahead_mm: do not ask while the branch point is farther ahead than this (the
+            oracle's rule: a detection can fire early), mm.
+        write_images: also write the bare current and candidate frames as PNG files.
     """
 
     name = "human"
@@ -75,30 +93,44 @@ class HumanExpert(Expert):
         push_mm: float = 4.0,
         pose_source: PoseSource | None = None,
         max_tries: int = 3,
+        chooser: ExpertInput | None = None,
+        view: bool = True,
+        max_ahead_mm: float = OracleConfig().max_ahead_mm,
+        write_images: bool = True,
     ):
-        self.input = input if input is not None else sys.stdin
         self.output = output if output is not None else sys.stdout
+        self.chooser = chooser or TerminalInput(input, self.output, max_tries=max_tries)
         self.image_dir = Path(image_dir)
         self.n_candidates = candidates
         self.clearance_mm = clearance_mm
         self.push_mm = push_mm
         self.pose_source = pose_source
-        self.max_tries = max_tries
+        self.view = view
+        self.max_ahead_mm = max_ahead_mm
+        self.write_images = write_images
         self.episode = 0
         self._env = None
-        self._rng = np.random.default_rng(0)
+        self._rng: np.random.Generator | None = None
+        self.asked = 0  # junctions the person was asked about
+        self.decision_wall_s: list[float] = []  # each answered decision's wall time, s
+
+    def reset(self, episode: int) -> None:
+        self.episode = episode
+        self._rng = None  # spawned from the episode's seed at its first junction
 
     def _say(self, text: str) -> None:
         self.output.write(text + "\n")
         self.output.flush()
 
-    def _write_png(self, name: str, image: np.ndarray) -> Path:
+    def _write_png(self, name: str, image: np.ndarray) -> Path | None:
+        if not self.write_images:
+            return None
         self.image_dir.mkdir(parents=True, exist_ok=True)
         path = self.image_dir / name
         cv2.imwrite(str(path), image)
         return path
 
-    def _candidates(self, env, junction: Junction, stem: str) -> list[dict[str, Any]]:
+    def _candidates(self, env, junction: Junction, stem: str) -> list[Candidate]:
         base = env.unwrapped
         sim = base.sim
         depth = sim.state.depth + (junction.arc_mm - self.clearance_mm - sim.tip_arc)
@@ -111,15 +143,19 @@ class HumanExpert(Expert):
             tip = reading.tip_px if reading.ok else np.asarray(frame.tip_px, float)
             way = predicted_way(base, junction.arc_mm, theta)
             mirrored = predicted_way(base, junction.arc_mm, -theta) != way
+            self._write_png(f"{stem}_candidate{k + 1}.png", frame.image)
             out.append(
-                {
-                    "d": float(d),
-                    "tip": np.asarray(tip, float),
-                    "way": way,
-                    "side": bend_side(theta) if mirrored else 0,
-                    "image": frame.image,
-                    "path": self._write_png(f"{stem}_candidate{k + 1}.png", frame.image),
-                }
+                Candidate(
+                    number=k + 1,
+                    d_px=float(d),
+                    tip_px=np.asarray(tip, float),
+                    theta_deg=math.degrees(theta),
+                    way=way,
+                    side=bend_side(theta) if mirrored else 0,
+                    image=frame.image,
+                    catheter_px=np.asarray(frame.catheter_px, float),
+                    tip_direction=np.asarray(frame.tip_direction, float),
+                )
             )
         return out
 
@@ -133,27 +169,18 @@ class HumanExpert(Expert):
         ways = {predicted_way(base, junction.arc_mm, t) for t in (theta, -theta)}
         return len(ways) > 1
 
-    def _ask_side(self) -> int | None:
-        """+1 / -1 / 0 from the person; None when nobody answers."""
-        for _ in range(self.max_tries):
-            self._say(
-                "Seen from the camera both ways look the same here. Does the branch leave "
-                "towards the camera (t), away from it (a), or does it not matter (e)?"
-            )
-            line = self.input.readline()
-            if not line:
-                return None
-            word = line.strip().lower()[:1]
-            if word in ("t", "a", "e"):
-                return {"t": 1, "a": -1, "e": 0}[word]
-            self._say(f"cannot read {line.strip()!r}: answer t, a or e")
-        return None
-
     def target(self, env, junction: Junction) -> ExpertTarget | None:
         base = env.unwrapped
         self._env = base
+        if (
+            math.isfinite(junction.arc_mm)
+            and junction.arc_mm - base.sim.tip_arc > self.max_ahead_mm
+        ):
+            return None  # not yet: the pose is set up at the junction
         if self.pose_source is None:
             self.pose_source = make_pose_source("vision", base, track=False)
+        if self._rng is None:  # spawned, not drawn: the physics stream stays the env's alone
+            self._rng = base.spawn_rng()
         stem = f"ep{self.episode:03d}_{junction.key.replace('@', '_')}"
         frame = base.frame()
         now = self.pose_source(frame)
@@ -161,73 +188,86 @@ class HumanExpert(Expert):
         offered = self._candidates(env, junction, stem) if math.isfinite(junction.arc_mm) else []
         tip_now = now.tip_px if now.ok else np.asarray(frame.tip_px, float)
         d_now = now.bend_offset_px if now.ok else float(frame.bend_offset_px)
+        prompt = Prompt(
+            episode=self.episode,
+            junction=junction,
+            target_vessel=base.phantom.target.vessel,
+            tip_px=np.asarray(tip_now, float),
+            d_px=float(d_now),
+            candidates=tuple(offered),
+            env=env,
+        )
+        if self.view and offered:
+            from cathlog.control.expert_screen import junction_view, write_view
+
+            path = write_view(
+                self.image_dir / f"{stem}_view.png", junction_view(base, prompt, frame.image)
+            )
+            prompt = replace(prompt, view=path)
+        self.asked += 1
         self._say(
             f"\nBifurcation {junction.key} ahead. Tip at ({tip_now[0]:.0f}, {tip_now[1]:.0f}) px, "
             f"D = {d_now:+.1f} px. Current frame: {current}"
+            + (f"\nAnnotated view: {prompt.view}" if prompt.view else "")
         )
         leans = {1: ", leans towards the camera", -1: ", leans away from the camera", 0: ""}
-        for k, c in enumerate(offered, start=1):
-            self._say(
-                f"  {k}: D = {c['d']:+6.1f} px, tip ({c['tip'][0]:.0f}, {c['tip'][1]:.0f}) px, "
-                f"enters {c['way']}{leans[c['side']]}   {c['path']}"
+        for c in offered:
+            shown = (
+                f"   {self.image_dir / f'{stem}_candidate{c.number}.png'}"
+                if self.write_images
+                else ""
             )
-        for _ in range(self.max_tries):
             self._say(
-                "Rotate the bend: pick a candidate by number, or enter 'D COL ROW [PUSH_MM]' "
-                "(target D px and tip pixel), 'D' alone (keep the tip), or 's' to skip:"
+                f"  {c.number}: D = {c.d_px:+6.1f} px, tip ({c.tip_px[0]:.0f}, "
+                f"{c.tip_px[1]:.0f}) px, enters {c.way}{leans[c.side]}{shown}"
             )
-            line = self.input.readline()
-            if not line:  # end of input: nobody is there
+        started = time.monotonic()
+        choice = self.chooser.choose(prompt)
+        if choice.skip:
+            return None
+        if choice.candidate:
+            c = offered[choice.candidate - 1]
+            d, tip, push, way, image, side = (
+                c.d_px,
+                c.tip_px.copy(),
+                self.push_mm,
+                c.way,
+                c.image,
+                c.side,
+            )
+        else:
+            values = choice.typed
+            d = values[0]
+            tip = np.array(values[1:3]) if len(values) >= 3 else np.asarray(tip_now, float).copy()
+            push = values[3] if len(values) == 4 else self.push_mm
+            way, image = "", None
+            side = self.chooser.ask_side(prompt) if self._side_matters(env, junction, d) else 0
+            if side is None:
                 self._say("no answer: skipping this junction")
                 return None
-            answer = self._parse(line, offered, tip_now)
-            if answer == "skip":
-                self._say("skipped: the policy acts")
-                return None
-            if isinstance(answer, str):
-                self._say(answer)
-                continue
-            d, tip, push, way, image, side = answer
-            if side is None:  # a typed pose: ask for the side only where it matters
-                side = self._ask_side() if self._side_matters(env, junction, d) else 0
-                if side is None:
-                    self._say("no answer: skipping this junction")
-                    return None
-            self._say(f"target: D = {d:+.1f} px, tip ({tip[0]:.0f}, {tip[1]:.0f}) px")
-            return ExpertTarget(
-                side=side,
-                junction=junction.key,
-                d_target_px=d,
-                p_target_px=tip,
-                daughter=way,
-                push_mm=push,
-                source=self.name,
-                image=image if image is not None else frame.image,
-                meta={"answer": line.strip()},
-            )
-        self._say(f"no valid answer in {self.max_tries} tries: skipping this junction")
-        return None
-
-    def _parse(self, line: str, offered: list[dict[str, Any]], tip_now: np.ndarray):
-        """(D, tip, push, way, image, side or None), "skip", or an error message to show."""
-        words = line.split()
-        if not words or words[0].lower() in ("s", "skip"):
-            return "skip" if words else "empty answer; type 's' to skip"
-        if len(words) == 1 and words[0].isdigit():
-            k = int(words[0])
-            if not 1 <= k <= len(offered):
-                return f"no candidate {k}; pick 1 to {len(offered)}"
-            c = offered[k - 1]
-            return c["d"], c["tip"].copy(), self.push_mm, c["way"], c["image"], c["side"]
-        try:
-            values = [float(w) for w in words]
-        except ValueError:
-            return f"cannot read {line.strip()!r}: expected numbers"
-        if not all(math.isfinite(v) for v in values) or len(values) not in (1, 3, 4):
-            return f"cannot read {line.strip()!r}: expected N, 'D', 'D COL ROW' or 'D COL ROW PUSH'"
-        tip = np.array(values[1:3]) if len(values) >= 3 else np.asarray(tip_now, float).copy()
-        push = values[3] if len(values) == 4 else self.push_mm
-        return values[0], tip, push, "", None, None
+        wall_s = time.monotonic() - started if self.chooser.measures_time else 0.0
+        self.decision_wall_s.append(wall_s)
+        self._say(f"target: D = {d:+.1f} px, tip ({tip[0]:.0f}, {tip[1]:.0f}) px")
+        return ExpertTarget(
+            side=side,
+            junction=junction.key,
+            d_target_px=float(d),
+            p_target_px=np.asarray(tip, float),
+            daughter=way,
+            push_mm=float(push),
+            source=self.name,
+            image=image if image is not None else frame.image,
+            meta={
+                "answer": choice.answer,
+                "designated_by": self.chooser.who,
+                "designation": "candidate" if choice.candidate else "typed",
+                "candidate": int(choice.candidate),
+                "candidates": [c.to_dict() for c in offered],
+                "decision_wall_s": float(wall_s),
+                "view": str(prompt.view or ""),
+                **choice.meta,
+            },
+        )
 
     def watch(self, step) -> None:
         self._say(

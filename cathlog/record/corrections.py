@@ -42,6 +42,30 @@ def _pose(tip: Any, d_px: Any, heading: Any = None) -> s.Pose2:
     return s.Pose2((float(tip[0]), float(tip[1])), _heading_deg(heading), float(d_px))
 
 
+def _designation(target: dict[str, Any]) -> dict[str, Any]:
+    """The ExpertCorrection fields of who designated ``target`` and what they were shown (the
+    human expert's ``meta``; an oracle's or a replay's target has only its source)."""
+    meta = target.get("meta", {}) or {}
+    candidates = tuple(
+        s.ExpertCandidate(
+            number=int(c["number"]),
+            pose=_pose(c["tip_px"], c["d_px"]),
+            daughter=str(c.get("way", "")),
+            theta_deg=float(c.get("theta_deg", 0.0)),
+            side=int(c.get("side", 0)),
+        )
+        for c in meta.get("candidates", ())
+    )
+    return {
+        "designated_by": str(meta.get("designated_by", target.get("source", ""))),
+        "designation": str(meta.get("designation", "")),
+        "candidate": int(meta.get("candidate", 0)),
+        "candidates": candidates,
+        "decision_wall_s": float(meta.get("decision_wall_s", 0.0)),
+        "view": str(meta.get("view", "")),
+    }
+
+
 def correction_records(
     record: dict[str, Any], *, episode: int, step: int, sim_time_s: float, policy_action
 ) -> tuple[s.ExpertCorrection, list[s.FuzzyStep]]:
@@ -76,6 +100,7 @@ def correction_records(
         side_final=int(summary.get("side_final", 0)),
         encoder_start_deg=_finite(summary.get("encoder_start_deg")),
         encoder_final_deg=_finite(summary.get("encoder_final_deg")),
+        **_designation(record.get("target", {})),
     )
     fuzzy_steps = []
     for it in iterations:

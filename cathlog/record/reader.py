@@ -243,7 +243,7 @@ def flatten(record: Any, names: dict[str, tuple[str, ...]]) -> dict[str, Any]:
             row[f"{f.name}.bend_offset_px"] = value.bend_offset_px
         elif f.name == "reward_terms":
             row.update({f"reward_{term}": v for term, v in value.items()})
-        elif f.name == "bifurcation_errors":
+        elif f.name in ("bifurcation_errors", "candidates"):
             row[f.name] = [dataclasses.asdict(e) for e in value]
         elif isinstance(value, tuple):
             labels = _element_names(f.name, names)

@@ -239,6 +239,20 @@ _PROTO_SPEC: dict[str, tuple[tuple[int, str, str, bool], ...]] = {
         (21, "side_final", "int64", False),
         (22, "encoder_start_deg", "double", False),
         (23, "encoder_final_deg", "double", False),
+        # who designated the pose and how (appended for issue 24; absent in older files)
+        (24, "designated_by", "string", False),
+        (25, "designation", "string", False),
+        (26, "candidate", "int64", False),
+        (27, "candidates", "ExpertCandidate", True),
+        (28, "decision_wall_s", "double", False),
+        (29, "view", "string", False),
+    ),
+    "ExpertCandidate": (
+        (1, "number", "uint32", False),
+        (2, "pose", "Pose2", False),
+        (3, "daughter", "string", False),
+        (4, "theta_deg", "double", False),
+        (5, "side", "int64", False),
     ),
     "FuzzyStep": (
         (1, "episode", "uint32", False),
@@ -489,6 +503,15 @@ def _set_field(msg: Any, name: str, value: Any) -> None:
     elif kind == "BifurcationError":
         for e in value:
             target.add().CopyFrom(e.to_proto())
+    elif kind == "ExpertCandidate":
+        for c in value:
+            target.add(
+                number=int(c.number),
+                pose=c.pose.to_proto(),
+                daughter=c.daughter,
+                theta_deg=float(c.theta_deg),
+                side=int(c.side),
+            )
     elif kind == "Vec2":
         for x, y in np.asarray(value, dtype=np.float64).reshape(-1, 2):
             target.add(x=float(x), y=float(y))
@@ -507,6 +530,11 @@ def _get_field(msg: Any, name: str) -> Any:
         return {t.name: t.value for t in raw}
     if kind == "BifurcationError":
         return tuple(BifurcationError.from_proto(e) for e in raw)
+    if kind == "ExpertCandidate":
+        return tuple(
+            ExpertCandidate(c.number, Pose2.from_proto(c.pose), c.daughter, c.theta_deg, c.side)
+            for c in raw
+        )
     if kind == "Vec2":
         return np.array([(p.x, p.y) for p in raw], dtype=np.float64).reshape(-1, 2)
     if msg.DESCRIPTOR.fields_by_name[name].is_repeated:
@@ -633,6 +661,28 @@ class ExpertCorrection(_Record):
     side_final: int = 0  # the loop's estimate of the bend's side at the end (0: unknown)
     encoder_start_deg: float = 0.0  # the base's rotary encoder before the loop, deg since reset
     encoder_final_deg: float = 0.0  # and after it, deg
+    # --- who designated the pose (files from before these fields read back with the defaults)
+    # "oracle", "replay", or for the human expert the input that answered: "person" at the
+    # terminal, "scripted:nearest-oracle" for the scripted stand-in
+    designated_by: str = ""
+    designation: str = ""  # "candidate" (picked from the list), "typed" (a pose typed), "" other
+    candidate: int = 0  # the candidate picked, 1-based; 0: none (a typed pose, an oracle)
+    candidates: tuple[ExpertCandidate, ...] = ()  # what the expert was shown
+    # the expert's decision time, wall-clock s (the one wall time in a recording: data about
+    # the person, not about the run; 0 for scripted experts, so their runs stay deterministic)
+    decision_wall_s: float = 0.0
+    view: str = ""  # the file of the annotated view the person worked from ("" none)
+
+
+@dataclass(frozen=True)
+class ExpertCandidate:
+    """One candidate pose offered to a human expert at a junction (shown numbered)."""
+
+    number: int  # 1-based, as shown
+    pose: Pose2  # the candidate's tip (px) and bend offset D (px); heading 0
+    daughter: str  # the vessel it enters, by the simulator's rule ("" unknown)
+    theta_deg: float  # the bend orientation it was rendered with, deg
+    side: int = 0  # +1 leans towards the camera, -1 away, 0 either (mirror-proof)
 
 
 @dataclass(frozen=True)

@@ -369,6 +369,18 @@ class Recorder:
         self._ready()
         self._sink.submit("image_attachment", name, image, self._last_ns)
 
+    @property
+    def run_clock_ns(self) -> int:
+        """The run clock (ns) at the current episode's reset."""
+        return self._clock_ns
+
+    def continue_clock(self, clock_ns: int) -> None:
+        """Start the run clock at ``clock_ns`` (a resumed training run's next file continues
+        the clock of the files before it); only before anything is written."""
+        if self._last_ns:
+            raise RecordingError(f"recording {self.path}: the run clock is already running")
+        self._clock_ns = self._last_ns = int(clock_ns)
+
     def end_episode(self, summary: s.EpisodeSummary) -> None:
         """Write the summary, close the chunk and flush, then start the next episode's clock.
 

@@ -14,6 +14,7 @@ interventions, the wall time and the folder. ``--set NAME=VALUE`` sets any other
 from __future__ import annotations
 
 import argparse
+import dataclasses
 
 from cathlog import constants as K
 from cathlog.sim.env import EnvConfig
@@ -75,6 +76,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "(default: %(default)s; off: not measured)",
     )
     parser.add_argument(
+        "--expert",
+        default=d.expert,
+        help="EIL variants: who designates the pose at a junction: oracle (default), human (you, "
+        "at this terminal), human:scripted, replay:REC (a recorded person, else the oracle)",
+    )
+    parser.add_argument(
+        "--resume",
+        default="",
+        metavar="RUN_DIR",
+        help="continue an interrupted run (Ctrl-C) at its next episode; its config is reused",
+    )
+    parser.add_argument(
         "--set",
         action="append",
         default=[],
@@ -97,15 +110,30 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
         frames=args.frames,
         frame_every=args.frame_every,
         bifurcation_error=args.bifurcation_error,
-        progress=not args.quiet,
+        expert=args.expert,
+        progress=not args.quiet and args.expert != "human",
     )
     return apply_overrides(base, args.set)
 
 
 def main(args: argparse.Namespace) -> int:
-    from cathlog.train.run import train
+    from cathlog.train.run import CONFIG_FILE, Interrupted, train
 
-    r = train(config_from_args(args))
+    if args.resume:
+        from pathlib import Path
+
+        from cathlog.train.config import load_train_config
+
+        config = load_train_config(Path(args.resume) / CONFIG_FILE)
+        config = dataclasses.replace(config, out=args.resume, progress=not args.quiet)
+    else:
+        config = config_from_args(args)
+    try:
+        r = train(config, resume=bool(args.resume))
+    except Interrupted as stop:
+        print(f"\n{stop}")
+        return 130  # the shell's code for a SIGINT
+
     converged = (
         f"converged at episode {r.converged_episode}"
         if r.converged_episode is not None

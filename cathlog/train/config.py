@@ -39,6 +39,23 @@ DETECTORS = ("info", "zone")  # ExpertInTheLoop's junction detection: env info /
 # q75: ~30 kB a step, so a paper-profile study fits in 10 GB); the others as `cathlog record`
 FRAME_CHOICES = ("training", "raw", "jpeg", "png", "video", "none")
 CROSSING_CHOICES = ("designated", "last_state", "off")  # MeasureCrossings' compare_at, or none
+# who designates the pose at a junction in the EIL variants (TrainConfig.expert): the scripted
+# oracle; a person at the terminal; a script answering through the person's input path (the
+# candidate nearest the oracle's pose); or replay:REC, a recorded person's designations
+EXPERT_CHOICES = ("oracle", "human", "human:scripted", "replay:REC")
+REPLAY_PREFIX = "replay:"
+
+
+def check_expert(expert: str, flag: str = "--expert") -> None:
+    """Refuse an ``expert`` that is none of EXPERT_CHOICES (with the fix in the message)."""
+    if expert in EXPERT_CHOICES[:3]:
+        return
+    if expert.startswith(REPLAY_PREFIX) and expert[len(REPLAY_PREFIX) :]:
+        return
+    raise ConfigError(
+        f"{flag} must be oracle, human, human:scripted or replay:REC (REC a recording or a run "
+        f"folder of corrections), got {expert!r}"
+    )
 
 
 def frame_config(frames: str, every: int):
@@ -118,6 +135,11 @@ class TrainConfig:
     # corrects every junction, as the paper's Algorithm 1 reads; below 1 the policy practises
     # junctions itself before it is evaluated alone (README "Expert in the loop")
     eil_final_probability: float = 1.0
+    # who designates the pose (EXPERT_CHOICES): oracle (scripted, privileged), human (a person
+    # at the terminal, with an annotated view per junction), human:scripted (the candidate
+    # nearest the oracle's pose, through the person's input path), replay:REC (a recorded
+    # person's designations where the situation matches, else the oracle)
+    expert: str = "oracle"
 
     # --- sac-eil-gail-pre: the warm start from the expert dataset ---
     # bc: clone the expert's actions into the actor before the first episode (measured better
@@ -196,6 +218,7 @@ class TrainConfig:
                 f"{_flag('eil_final_probability')} must be in [0, 1], "
                 f"got {self.eil_final_probability}"
             )
+        check_expert(self.expert)
         if self.eil_detect not in DETECTORS:
             raise ConfigError(
                 f"{_flag('eil_detect')} must be one of {', '.join(DETECTORS)}, "
@@ -269,6 +292,7 @@ FLAGS: dict[str, str] = {
     "frames": "--frames",
     "frame_every": "--frame-every",
     "bifurcation_error": "--bifurcation-error",
+    "expert": "--expert",
 }
 
 

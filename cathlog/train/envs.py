@@ -150,12 +150,66 @@ class TrainEpisodes(gym.Wrapper):
         return obs, reward, terminated, truncated, info
 
 
+def make_expert(config: Any, env: gym.Env):
+    """The expert of ``config.expert`` (``TrainConfig.expert``), its poses on vision:
+
+    * ``oracle``: :class:`~cathlog.control.expert.OracleExpert`;
+    * ``human``: :class:`~cathlog.control.human.HumanExpert` at this terminal, an annotated
+      view per junction written to ``<run>/human/`` (the prompt names the file);
+    * ``human:scripted``: the same expert answered by
+      :class:`~cathlog.control.expert_input.ScriptedInput` (no files written);
+    * ``replay:REC``: :class:`~cathlog.control.replay_expert.DesignationReplay` of REC's
+      human designations where the situation matches, the oracle elsewhere.
+    """
+    import sys
+
+    from cathlog.train.config import REPLAY_PREFIX
+
+    choice = getattr(config, "expert", "oracle")
+    if choice == "oracle":
+        return OracleExpert(pose_source=make_pose_source("vision", env, track=False))
+    if choice in ("human", "human:scripted"):
+        from cathlog.control.expert_input import ScriptedInput, TerminalInput
+        from cathlog.control.human import HumanExpert
+
+        person = choice == "human"
+        return HumanExpert(
+            output=sys.stdout if person else _Silent(),
+            chooser=TerminalInput(sys.stdin, sys.stdout) if person else ScriptedInput(),
+            image_dir=config.out_dir / "human",
+            pose_source=make_pose_source("vision", env, track=False),
+            view=person,
+            write_images=False,
+        )
+    if choice.startswith(REPLAY_PREFIX):
+        from cathlog.control.replay_expert import DesignationReplay
+
+        fallback = OracleExpert(pose_source=make_pose_source("vision", env, track=False))
+        return DesignationReplay.from_recording(
+            choice[len(REPLAY_PREFIX) :],
+            fallback=fallback,
+            pose_source=make_pose_source("vision", env, track=False),
+        )
+    raise AssertionError(f"unchecked expert {choice!r}")  # TrainConfig validates it
+
+
+class _Silent:
+    """A text sink for an expert nobody reads (the scripted stand-in's prompts)."""
+
+    def write(self, text: str) -> int:
+        return len(text)
+
+    def flush(self) -> None:
+        pass
+
+
 def make_expert_in_the_loop(
-    env: gym.Env, detect: JunctionDetector, *, seed: int | None = None
+    env: gym.Env, detect: JunctionDetector, *, seed: int | None = None, config: Any = None
 ) -> ExpertInTheLoop:
-    """The scripted oracle and the fuzzy loop around ``env``, both on vision poses; the
-    expert's ExtractPose(I_expert) gets its own pose source, as in the demonstrator."""
-    expert = OracleExpert(pose_source=make_pose_source("vision", env, track=False))
+    """The expert of ``config`` (default the scripted oracle) and the fuzzy loop around
+    ``env``, both on vision poses; the expert's ExtractPose(I_expert) gets its own pose
+    source, as in the demonstrator."""
+    expert = make_expert(config, env)
     return ExpertInTheLoop(
         env,
         expert,
@@ -202,7 +256,7 @@ def make_train_env(
             end=config.episodes,
             seed=config.seed,
         )
-        env = make_expert_in_the_loop(env, gate)
+        env = make_expert_in_the_loop(env, gate, config=config)
     if recorder is not None:
         from cathlog.record.wrapper import RecordEpisodes
 

@@ -38,7 +38,17 @@ EPISODES_FILE = "episodes.csv"
 SUMMARY_FILE = "summary.json"  # the completion marker: written last
 CHECKPOINT_DIR = "checkpoints"
 EVAL_DIR = "eval"  # `cathlog eval` writes here by default; it goes with the run it evaluated
-_OUTPUTS = (SUMMARY_FILE, EPISODES_FILE, CHECKPOINT_DIR, EVAL_DIR, RECORDING_FILE, CONFIG_FILE)
+RESUME_DIR = "resume"  # the state saved on Ctrl-C (cathlog.train.resume)
+RESUMED_GLOB = "train.resume-*.mcap"  # the recordings of resumed sessions
+_OUTPUTS = (
+    SUMMARY_FILE,
+    EPISODES_FILE,
+    CHECKPOINT_DIR,
+    EVAL_DIR,
+    RESUME_DIR,
+    RECORDING_FILE,
+    CONFIG_FILE,
+)
 
 
 @dataclass(frozen=True)
@@ -72,6 +82,7 @@ def prepare_out(out: Path, overwrite: bool) -> Path:
     """Make the run folder; refuse one that holds a run (finished or not) unless ``overwrite``,
     in which case the old run's files go (the completion marker first)."""
     existing = [name for name in _OUTPUTS if (out / name).exists()]
+    existing += sorted(p.name for p in out.glob(RESUMED_GLOB))
     if existing and not overwrite:
         state = "a finished run" if (out / SUMMARY_FILE).exists() else "an unfinished run"
         raise ConfigError(
@@ -94,7 +105,9 @@ def write_json_atomic(path: Path, data: Any) -> None:
     os.replace(tmp, path)
 
 
-def _recorder(config: TrainConfig, out: Path, phantom: str):
+def _recorder(
+    config: TrainConfig, out: Path, phantom: str, path: Path | None = None, resumed_at: int = -1
+):
     from cathlog.record import schema as s
     from cathlog.record.cli import run_phantom_file
     from cathlog.record.writer import Recorder
@@ -109,9 +122,12 @@ def _recorder(config: TrainConfig, out: Path, phantom: str):
         s.KEY_RUN_SEED: config.seed,
         "learner": config.spec.learner,
         "episodes": config.episodes,
+        "expert": config.expert if config.spec.eil else "",
     }
+    if resumed_at >= 0:  # a resumed session's file: where it continues
+        run["resumed_at_episode"] = resumed_at
     return Recorder(
-        out / RECORDING_FILE,
+        path or out / RECORDING_FILE,
         # "env" and the expert loop's sections as `cathlog record` writes them, so that
         # `cathlog replay` rebuilds a training run's env and correction loop
         config={
@@ -212,16 +228,49 @@ def schedule(config: TrainConfig) -> HybridSchedule:
     )
 
 
-def train(config: TrainConfig, *, expert: ExpertData | None = None) -> TrainResult:
+class Interrupted(Exception):
+    """A run stopped with Ctrl-C; its state to resume is in ``folder`` (None: nothing yet)."""
+
+    def __init__(self, out: Path, episodes: int, folder: Path | None):
+        self.out, self.episodes, self.folder = out, episodes, folder
+        super().__init__(
+            f"interrupted after {episodes} complete episodes; continue with `cathlog train "
+            f"--resume {out}`"
+            if folder is not None
+            else "interrupted before the first episode ended: nothing to resume"
+        )
+
+
+def _find(env, cls):
+    """The wrapper of type ``cls`` in ``env``'s stack (None when absent)."""
+    while env is not None:
+        if isinstance(env, cls):
+            return env
+        env = getattr(env, "env", None)
+    return None
+
+
+def train(
+    config: TrainConfig,
+    *,
+    expert: ExpertData | None = None,
+    resume: bool = False,
+    callbacks: tuple = (),
+) -> TrainResult:
     """Train one run and write it under ``config.out_dir`` (module docstring).
 
     ``expert``: expert transitions to use instead of loading ``config.expert_data`` (tests,
     or a caller that already holds them); by default they are read from the dataset.
+    ``resume``: continue the interrupted run in ``config.out_dir`` at its next episode
+    (:mod:`cathlog.train.resume`). ``callbacks``: more SB3 callbacks (a test's hook that
+    interrupts after an episode). Ctrl-C (KeyboardInterrupt) saves the state at the last
+    complete episode and raises :class:`Interrupted`.
     """
     import torch
     from stable_baselines3.common.callbacks import CallbackList, StopTrainingOnMaxEpisodes
 
     from cathlog.progress import progress
+    from cathlog.train import resume as rs
     from cathlog.train.callbacks import EpisodeLog
     from cathlog.train.checkpoint import FINAL_NAME, save_checkpoint
     from cathlog.train.envs import make_train_env
@@ -233,16 +282,30 @@ def train(config: TrainConfig, *, expert: ExpertData | None = None) -> TrainResu
     spec = config.spec
     if spec.needs_expert_data and expert is None:
         expert = load_expert_data(config.expert_data)
-    out = prepare_out(config.out_dir, config.overwrite)
-    write_json_atomic(out / CONFIG_FILE, config.to_dict())
-    clock = TrainClock()
+    saved = None
+    if resume:
+        out = config.out_dir
+        if (out / SUMMARY_FILE).exists():
+            raise ConfigError(f"--resume {str(out)!r}: the run is finished (it has {SUMMARY_FILE})")
+        saved = rs.read_resume(out)
+        recording = rs.next_recording(out)
+    else:
+        out = prepare_out(config.out_dir, config.overwrite)
+        write_json_atomic(out / CONFIG_FILE, config.to_dict())
+        recording = out / RECORDING_FILE
+    done = saved.episodes if saved is not None else 0
+    clock = TrainClock(episode=done)
     bar = progress(
         total=config.episodes,
         desc=f"train {config.algo} seed {config.seed}",
         unit="ep",
         disable=not config.progress,
     )
-    recorder = _recorder(config, out, config.phantom)
+    if done:
+        bar.update(done)
+    recorder = _recorder(config, out, config.phantom, recording, done if resume else -1)
+    if saved is not None:
+        recorder.continue_clock(saved.state["clock_ns"])
     with recorder, bar:
         env = make_train_env(config, clock=clock, recorder=recorder)
         model = build_model(config, env, expert if spec.needs_expert_data else None, clock)
@@ -269,13 +332,33 @@ def train(config: TrainConfig, *, expert: ExpertData | None = None) -> TrainResu
             save=save,
             total=config.episodes,
         )
-        if spec.pretrain and "bc" in config.pretrain:
+        if saved is not None:
+            log.rows.extend(saved.state["rows"])
+            rs.restore(model, saved)
+            _continue_counters(env, done)
+        elif spec.pretrain and "bc" in config.pretrain:
             assert expert is not None
             behaviour_clone(model, expert, config.bc_steps, config.batch_size)
-        model.learn(
-            total_timesteps=config.episodes * config.env.max_steps,
-            callback=CallbackList([log, StopTrainingOnMaxEpisodes(config.episodes)]),
-        )
+        point = rs.ResumePoint(log.rows, recorder, file_episodes_before=done)
+        total = config.episodes * config.env.max_steps
+        try:
+            model.learn(
+                total_timesteps=total - model.num_timesteps,
+                reset_num_timesteps=saved is None,
+                callback=CallbackList(
+                    [log, point, StopTrainingOnMaxEpisodes(config.episodes - done), *callbacks]
+                ),
+            )
+        except KeyboardInterrupt:
+            snap = point.snapshot
+            if snap is not None:
+                folder = rs.write_resume(out, snap, model)
+            else:  # nothing new since the session started: the state it resumed from stands
+                folder = out / RESUME_DIR if saved is not None else None
+            recorder.close()
+            rs.keep_episodes(recorder.path, snap.file_episodes if snap is not None else 0)
+            env.close()
+            raise Interrupted(out, snap.episodes if snap is not None else done, folder) from None
         checkpoint = save(len(log.rows), FINAL_NAME)
         env.close()
     rows = log.rows
@@ -298,8 +381,44 @@ def train(config: TrainConfig, *, expert: ExpertData | None = None) -> TrainResu
         checkpoint=checkpoint,
         recording=out / RECORDING_FILE,
     )
-    write_json_atomic(out / SUMMARY_FILE, {"complete": True, **result.to_dict()})
+    extra = {"expert": _expert_figures(env)} if spec.eil else {}
+    write_json_atomic(out / SUMMARY_FILE, {"complete": True, **result.to_dict(), **extra})
     return result
+
+
+def _continue_counters(env, done: int) -> None:
+    """A resumed run's wrappers count on from ``done`` finished episodes: the next reset is
+    episode ``done`` (its seed, its number in the recording and for the expert)."""
+    from cathlog.control.eil import ExpertInTheLoop
+    from cathlog.record.wrapper import RecordEpisodes
+    from cathlog.train.envs import TrainEpisodes
+
+    _find(env, TrainEpisodes).started = done
+    recording = _find(env, RecordEpisodes)
+    if recording is not None:
+        recording.episode = done - 1
+    eil = _find(env, ExpertInTheLoop)
+    if eil is not None:
+        eil.episode = done - 1
+
+
+def _expert_figures(env) -> dict[str, Any]:
+    """Who designated the corrections of this session (summary.json's ``expert``)."""
+    from cathlog.control.eil import ExpertInTheLoop
+
+    eil = _find(env, ExpertInTheLoop)
+    if eil is None:
+        return {}
+    expert = eil.expert
+    out: dict[str, Any] = {"name": expert.name}
+    counts = getattr(expert, "counts", None)
+    if counts is not None:  # the replay expert: matched and fallback, by reason
+        out["replay"] = dict(counts)
+    walls = getattr(expert, "decision_wall_s", None)
+    if walls:
+        out["decisions"] = len(walls)
+        out["decision_wall_s_median"] = float(np.median(walls))
+    return out
 
 
 def _write_episodes(path: Path, rows: list[dict[str, Any]]) -> None:
