@@ -88,6 +88,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="NAME=VALUE",
         help="an env setting for every run (repeatable), e.g. --env-set obs_mode=privileged",
     )
+    add(
+        "--expert",
+        help="who designates the poses in the EIL runs: oracle (default), human (--workers 1), "
+        "human:scripted, replay:REC",
+    )
     add("--workers", type=int, help="runs at once (default: every core; Ray: the cluster's CPUs)")
     add("--backend", choices=BACKENDS, help="local worker processes (default) or Ray tasks")
     add("--ray-address", help="--backend ray: the cluster's address (default: a local instance)")
@@ -118,6 +123,7 @@ def config_from_args(args: argparse.Namespace) -> ExperimentConfig:
         "scale_schedule",
         "train_set",
         "env_set",
+        "expert",
         "workers",
         "backend",
         "ray_address",

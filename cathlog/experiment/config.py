@@ -105,6 +105,9 @@ class ExperimentConfig:
     # 50, 50 and 0.04. Off: cathlog.train's fixed defaults. --set overrides either way.
     scale_schedule: bool = True
     train_set: tuple[str, ...] = ()  # NAME=VALUE of cathlog.train.TrainConfig fields
+    # who designates the poses in the EIL runs (cathlog.train.TrainConfig.expert): oracle,
+    # human (a person: one run at a time, --workers 1), human:scripted or replay:REC
+    expert: str = "oracle"
     env_set: tuple[str, ...] = ()  # NAME=VALUE of cathlog.sim.EnvConfig fields
     # --- runtime: how, not what (not in the plan) ---
     workers: int = 0  # parallel runs; 0: every core here (local) or every CPU of the cluster
@@ -181,6 +184,19 @@ class ExperimentConfig:
             )
         if not str(self.phantom):
             raise ConfigError("--phantom is empty; give a built-in name or a phantom file")
+        from cathlog.train.config import REPLAY_PREFIX, check_expert
+
+        check_expert(self.expert)
+        if self.expert == "human" and (self.workers != 1 or self.backend != "local"):
+            raise ConfigError(
+                "--expert human needs one run at a time on this machine (a person answers at "
+                "this terminal): pass --workers 1 (and the local backend)"
+            )
+        if self.expert.startswith(REPLAY_PREFIX):  # the workers (a Ray node too) may run elsewhere
+            rec = Path(self.expert[len(REPLAY_PREFIX) :]).expanduser()
+            if not rec.exists():
+                raise ConfigError(f"--expert {self.expert}: no such recording or run folder")
+            object.__setattr__(self, "expert", REPLAY_PREFIX + str(rec.resolve()))
 
     # --- what the plan is made of ----------------------------------------------------------
 
@@ -261,6 +277,8 @@ def parse_assignments(items: tuple[str, ...], flag: str, known: set[str]) -> dic
 def train_defaults(config: ExperimentConfig) -> dict[str, Any]:
     """TrainConfig fields the study sets for every run, before ``--set``."""
     values: dict[str, Any] = {"progress": False}
+    if config.expert != "oracle":
+        values["expert"] = config.expert
     if config.scale_schedule:
         scale = config.episodes / PAPER_EPISODES
         start = max(1, round(50 * scale)) if config.episodes > 1 else 0

@@ -154,6 +154,8 @@ def _train_config(config: ExperimentConfig, env, algo: str, seed: int, out: str)
         "overwrite",
     }
     values = {**train_defaults(config), **parse_assignments(config.train_set, "--set", known)}
+    if not get_algorithm(algo).eil:
+        values.pop("expert", None)  # --expert is the EIL runs' (the others have no expert)
     base = TrainConfig(
         algo=algo,
         episodes=config.episodes,

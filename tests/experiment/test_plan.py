@@ -166,3 +166,14 @@ def test_views_hold_a_training_runs_last_episodes_and_eval_frames_are_checked(tm
         tiny(tmp_path / "u", eval_frames="gif")
     with pytest.raises(ConfigError, match="--view-episodes"):
         tiny(tmp_path / "v", view_episodes=-1)
+
+
+def test_the_expert_choice_goes_to_the_eil_runs_only():
+    plan = build_plan(profile_config("quick", expert="human:scripted"))
+    experts = {t.labels["algorithm"]: t.config.get("expert") for t in plan.of_kind("train")}
+    assert experts["sac-eil-gail"] == "human:scripted" and experts["sac-eil"] == "human:scripted"
+    assert experts["sac"] == "oracle" and experts["td3"] == "oracle"  # the field's default
+    with pytest.raises(ConfigError, match="--workers 1"):
+        profile_config("quick", expert="human")
+    with pytest.raises(ConfigError, match="--expert must be oracle"):
+        profile_config("quick", expert="someone")

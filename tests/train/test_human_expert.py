@@ -3,6 +3,7 @@ replay of recorded designations."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import pytest
@@ -47,3 +48,42 @@ def test_the_same_seed_gives_the_same_human_scripted_recording(tmp_path):
 def test_a_bad_expert_names_the_flag_and_the_choices(tmp_path, bad):
     with pytest.raises(ConfigError, match="--expert must be oracle, human, human:scripted"):
         tiny_config(tmp_path, "sac-eil", expert=bad)
+
+
+def test_replay_plays_a_recorded_persons_designations_where_the_situation_matches(tmp_path):
+    person = train(tiny_config(tmp_path / "person", "sac-eil", expert="human:scripted"))
+    recorded = read_corrections(person.recording)
+    replay = train(tiny_config(tmp_path / "replay", "sac-eil", expert=f"replay:{person.out}"))
+    played = read_corrections(replay.recording)
+    counts = json.loads((replay.out / "summary.json").read_text())["expert"]["replay"]
+    matched = played[played["designated_by"].str.startswith("replay:")]
+    # the same seed and algorithm: the first junction is the same situation, so its
+    # designation comes back as the person made it
+    assert counts.get("matched", 0) == len(matched) >= 1
+    first, again = recorded.iloc[0], played.iloc[0]
+    assert again["designated_by"] == "replay:scripted:nearest-oracle"
+    for key in ("bifurcation", "target.bend_offset_px", "target.tip_x_px", "daughter"):
+        assert again[key] == first[key]
+    # every other correction is the oracle's, counted by why
+    fallback = played[~played["designated_by"].str.startswith("replay:")]
+    assert set(fallback["designated_by"]) <= {"oracle"}
+    assert sum(v for k, v in counts.items() if k != "matched") == len(fallback)
+
+
+def test_replay_falls_back_to_the_oracle_in_another_anatomy(tmp_path, example_y_path):
+    person = train(tiny_config(tmp_path / "person", "sac-eil", expert="human:scripted"))
+    other = tiny_config(tmp_path / "other", "sac-eil", expert=f"replay:{person.out}")
+    other = dataclasses.replace(
+        other, env=dataclasses.replace(other.env, phantom=str(example_y_path))
+    )
+    result = train(other)
+    counts = json.loads((result.out / "summary.json").read_text())["expert"]["replay"]
+    played = read_corrections(result.recording)
+    assert len(played) > 0 and set(played["designated_by"]) == {"oracle"}
+    assert counts == {"other anatomy": len(played)}
+
+
+def test_replay_of_a_recording_without_corrections_is_refused(tmp_path):
+    plain = train(tiny_config(tmp_path / "plain", "sac", episodes=2))
+    with pytest.raises(ConfigError, match="holds no expert corrections"):
+        train(tiny_config(tmp_path / "r", "sac-eil", expert=f"replay:{plain.out}", episodes=2))
