@@ -18,7 +18,9 @@ a script's is recorded as 0 so a scripted run stays a pure function of its seed.
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -151,23 +153,50 @@ class TerminalInput:
         self.output.write(text + "\n")
         self.output.flush()
 
-    def _key(self) -> str:
-        """One keystroke from a tty, in cbreak mode (Ctrl-C still interrupts)."""
+    @contextlib.contextmanager
+    def _cbreak(self):
+        """The tty in cbreak mode for one answer (keys typed ahead stay readable; Ctrl-C
+        still interrupts); nothing happens on a pipe."""
+        if not self.keystrokes:
+            yield
+            return
         import termios
         import tty
 
         fd = self.input.fileno()
         old = termios.tcgetattr(fd)
+        self._old = old
         try:
             tty.setcbreak(fd)
-            return self.input.read(1)
+            yield
         finally:
             termios.tcsetattr(fd, termios.TCSADRAIN, old)
+
+    def _key(self) -> str:
+        """One keystroke (inside :meth:`_cbreak`): one byte from the descriptor, as a
+        buffered read could wait for more keys."""
+        return os.read(self.input.fileno(), 1).decode(errors="replace")
+
+    def _typed_line(self) -> str:
+        """A line typed with echo and editing, from inside :meth:`_cbreak`."""
+        import termios
+        import tty
+
+        fd = self.input.fileno()
+        termios.tcsetattr(fd, termios.TCSADRAIN, self._old)
+        try:
+            return self._line()
+        finally:
+            tty.setcbreak(fd)
 
     def _line(self) -> str:
         return self.input.readline()
 
     def choose(self, prompt: Prompt) -> Choice:
+        with self._cbreak():
+            return self._choose(prompt)
+
+    def _choose(self, prompt: Prompt) -> Choice:
         n = len(prompt.candidates)
         for _ in range(self.max_tries):
             if self.keystrokes:
@@ -180,7 +209,7 @@ class TerminalInput:
                     line = key
                 elif key.lower() == "t":
                     self._say("type 'D COL ROW [PUSH_MM]' or 'D', then Enter:")
-                    line = self._line()
+                    line = self._typed_line()
                 else:
                     self._say(f"key {key!r}: press 1-{n}, t or s")
                     continue
@@ -204,6 +233,10 @@ class TerminalInput:
         return Choice(skip=True, answer="")
 
     def ask_side(self, prompt: Prompt) -> int | None:
+        with self._cbreak():
+            return self._ask_side()
+
+    def _ask_side(self) -> int | None:
         for _ in range(self.max_tries):
             self._say(
                 "Seen from the camera both ways look the same here. Does the branch leave "

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from pathlib import Path
 
 import pytest
 
@@ -87,3 +88,21 @@ def test_replay_of_a_recording_without_corrections_is_refused(tmp_path):
     plain = train(tiny_config(tmp_path / "plain", "sac", episodes=2))
     with pytest.raises(ConfigError, match="holds no expert corrections"):
         train(tiny_config(tmp_path / "r", "sac-eil", expert=f"replay:{plain.out}", episodes=2))
+
+
+def test_a_person_trains_from_the_terminal_with_a_view_per_junction(tmp_path, monkeypatch):
+    """`--expert human` reads the person's answers from stdin (here a pipe: one line each,
+    candidate 4 every time) and points every prompt at the junction's annotated view."""
+    import io
+    import sys
+
+    monkeypatch.setattr(sys, "stdin", io.StringIO("4\n" * 200))
+    result = train(tiny_config(tmp_path, "sac-eil", expert="human", episodes=4))
+    corrections = read_corrections(result.recording)
+    assert len(corrections) > 0
+    assert set(corrections["designated_by"]) == {"person"}
+    assert set(corrections["candidate"]) == {4}
+    assert (corrections["decision_wall_s"] > 0).all()
+    for view in corrections["view"]:
+        assert view.endswith("_view.png") and (result.out / "human").exists()
+        assert Path(view).is_file()
