@@ -207,7 +207,8 @@ class HumanExpert(Expert):
         self.asked += 1
         self._say(
             f"\nBifurcation {junction.key} ahead. Tip at ({tip_now[0]:.0f}, {tip_now[1]:.0f}) px, "
-            f"D = {d_now:+.1f} px. Current frame: {current}"
+            f"D = {d_now:+.1f} px."
+            + (f" Current frame: {current}" if current else "")
             + (f"\nAnnotated view: {prompt.view}" if prompt.view else "")
         )
         leans = {1: ", leans towards the camera", -1: ", leans away from the camera", 0: ""}
@@ -284,7 +285,7 @@ class HumanExpert(Expert):
             f"correction {outcome} after {s['iterations']} iterations: e_trans "
             f"{s['e_trans_cm']:+.2f} cm, e_rot {s['e_rot_deg']:+.1f} deg; at the junction: {where}"
         )
-        if self._env is not None:
+        if self._env is not None and self.write_images:
             stem = f"ep{self.episode:03d}_{record['junction']['key'].replace('@', '_')}"
             line += (
                 f". Final frame: {self._write_png(f'{stem}_final.png', self._env.frame().image)}"

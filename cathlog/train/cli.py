@@ -125,7 +125,8 @@ def main(args: argparse.Namespace) -> int:
         from cathlog.train.config import load_train_config
 
         config = load_train_config(Path(args.resume) / CONFIG_FILE)
-        config = dataclasses.replace(config, out=args.resume, progress=not args.quiet)
+        progress = not args.quiet and config.expert != "human"  # the prompts need the terminal
+        config = dataclasses.replace(config, out=args.resume, progress=progress)
     else:
         config = config_from_args(args)
     try:
