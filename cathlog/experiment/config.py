@@ -106,7 +106,7 @@ class ExperimentConfig:
     scale_schedule: bool = True
     train_set: tuple[str, ...] = ()  # NAME=VALUE of cathlog.train.TrainConfig fields
     # who designates the poses in the EIL runs (cathlog.train.TrainConfig.expert): oracle,
-    # human (a person: one run at a time, --workers 1), human:scripted or replay:REC
+    # human or human:web (a person: one run at a time, --workers 1), human:scripted or replay:REC
     expert: str = "oracle"
     env_set: tuple[str, ...] = ()  # NAME=VALUE of cathlog.sim.EnvConfig fields
     # --- runtime: how, not what (not in the plan) ---
@@ -187,7 +187,7 @@ class ExperimentConfig:
         from cathlog.train.config import REPLAY_PREFIX, check_expert
 
         check_expert(self.expert)
-        if self.expert == "human" and (self.workers != 1 or self.backend != "local"):
+        if self.expert in ("human", "human:web") and (self.workers != 1 or self.backend != "local"):
             raise ConfigError(
                 "--expert human needs one run at a time on this machine (a person answers at "
                 "this terminal): pass --workers 1 (and the local backend)"

@@ -79,7 +79,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--expert",
         default=d.expert,
         help="EIL variants: who designates the pose at a junction: oracle (default), human (you, "
-        "at this terminal), human:scripted, replay:REC (a recorded person, else the oracle)",
+        "at this terminal), human:web (a local web page), human:scripted, replay:REC (a recorded "
+        "person, else the oracle)",
     )
     parser.add_argument(
         "--resume",
@@ -111,7 +112,7 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
         frame_every=args.frame_every,
         bifurcation_error=args.bifurcation_error,
         expert=args.expert,
-        progress=not args.quiet and args.expert != "human",
+        progress=not args.quiet and args.expert not in ("human", "human:web"),
     )
     return apply_overrides(base, args.set)
 
@@ -125,7 +126,10 @@ def main(args: argparse.Namespace) -> int:
         from cathlog.train.config import load_train_config
 
         config = load_train_config(Path(args.resume) / CONFIG_FILE)
-        progress = not args.quiet and config.expert != "human"  # the prompts need the terminal
+        progress = not args.quiet and config.expert not in (
+            "human",
+            "human:web",
+        )  # prompts need the terminal
         config = dataclasses.replace(config, out=args.resume, progress=progress)
     else:
         config = config_from_args(args)

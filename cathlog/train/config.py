@@ -42,19 +42,19 @@ CROSSING_CHOICES = ("designated", "last_state", "off")  # MeasureCrossings' comp
 # who designates the pose at a junction in the EIL variants (TrainConfig.expert): the scripted
 # oracle; a person at the terminal; a script answering through the person's input path (the
 # candidate nearest the oracle's pose); or replay:REC, a recorded person's designations
-EXPERT_CHOICES = ("oracle", "human", "human:scripted", "replay:REC")
+EXPERT_CHOICES = ("oracle", "human", "human:scripted", "human:web", "replay:REC")
 REPLAY_PREFIX = "replay:"
 
 
 def check_expert(expert: str, flag: str = "--expert") -> None:
     """Refuse an ``expert`` that is none of EXPERT_CHOICES (with the fix in the message)."""
-    if expert in EXPERT_CHOICES[:3]:
+    if expert in EXPERT_CHOICES[:4]:
         return
     if expert.startswith(REPLAY_PREFIX) and expert[len(REPLAY_PREFIX) :]:
         return
     raise ConfigError(
-        f"{flag} must be oracle, human, human:scripted or replay:REC (REC a recording or a run "
-        f"folder of corrections), got {expert!r}"
+        f"{flag} must be oracle, human, human:scripted, human:web or replay:REC (REC a "
+        f"recording or a run folder of corrections), got {expert!r}"
     )
 
 
@@ -137,7 +137,8 @@ class TrainConfig:
     eil_final_probability: float = 1.0
     # who designates the pose (EXPERT_CHOICES): oracle (scripted, privileged), human (a person
     # at the terminal, with an annotated view per junction), human:scripted (the candidate
-    # nearest the oracle's pose, through the person's input path), replay:REC (a recorded
+    # nearest the oracle's pose, through the person's input path), human:web (a person at a
+    # local web page, http://127.0.0.1), replay:REC (a recorded
     # person's designations where the situation matches, else the oracle)
     expert: str = "oracle"
 

@@ -156,6 +156,7 @@ def make_expert(config: Any, env: gym.Env):
     * ``oracle``: :class:`~cathlog.control.expert.OracleExpert`;
     * ``human``: :class:`~cathlog.control.human.HumanExpert` at this terminal, an annotated
       view per junction written to ``<run>/human/`` (the prompt names the file);
+    * ``human:web``: the same with the view on a local web page (a click or a key chooses);
     * ``human:scripted``: the same expert answered by
       :class:`~cathlog.control.expert_input.ScriptedInput` (no files written);
     * ``replay:REC``: :class:`~cathlog.control.replay_expert.DesignationReplay` of REC's
@@ -168,14 +169,20 @@ def make_expert(config: Any, env: gym.Env):
     choice = getattr(config, "expert", "oracle")
     if choice == "oracle":
         return OracleExpert(pose_source=make_pose_source("vision", env, track=False))
-    if choice in ("human", "human:scripted"):
+    if choice in ("human", "human:scripted", "human:web"):
         from cathlog.control.expert_input import ScriptedInput, TerminalInput
+        from cathlog.control.expert_web import WebInput
         from cathlog.control.human import HumanExpert
 
-        person = choice == "human"
+        person = choice != "human:scripted"
+        chooser = {
+            "human": lambda: TerminalInput(sys.stdin, sys.stdout),
+            "human:web": lambda: WebInput(sys.stdout),
+            "human:scripted": ScriptedInput,
+        }[choice]()
         return HumanExpert(
             output=sys.stdout if person else _Silent(),
-            chooser=TerminalInput(sys.stdin, sys.stdout) if person else ScriptedInput(),
+            chooser=chooser,
             image_dir=config.out_dir / "human",
             pose_source=make_pose_source("vision", env, track=False),
             view=person,

@@ -180,7 +180,11 @@ def write_resume(out: Path, snap: Snapshot, model: Any) -> Path:
         "buffer": {"pos": snap.buffer_pos, "full": snap.buffer_full},
         "generators": {
             "numpy": {k: v for k, v in numpy_state.items() if k != "keys"},
-            "python": [snap.generators["python"][0], list(snap.generators["python"][1]), None],
+            "python": [
+                snap.generators["python"][0],
+                list(snap.generators["python"][1]),
+                snap.generators["python"][2],
+            ],
             **{k: v for k, v in snap.generators.items() if k not in ("numpy", "python")},
         },
         "clock_ns": snap.clock_ns,
@@ -280,8 +284,8 @@ def restore(model: Any, saved: ResumeState) -> None:
     np.random.set_state(  # noqa: NPY002 (SB3's stream)
         (numpy_state["kind"], a["numpy_keys"], int(numpy_state["pos"]), *numpy_state["gauss"])
     )
-    version, internal, _ = g["python"]
-    random.setstate((version, tuple(internal), None))
+    version, internal, gauss_next = g["python"]
+    random.setstate((version, tuple(internal), gauss_next))
     model.action_space.np_random.bit_generator.state = g["action_space"]
     relabel = _relabel(model)
     if relabel is not None:

@@ -96,3 +96,48 @@ def test_nearest_candidate_breaks_ties_towards_the_daughter():
 
     target = SimpleNamespace(d_target_px=10.0, p_target_px=np.zeros(2), daughter="b")
     assert nearest_candidate((cand(1, "a"), cand(2, "b")), target) == 2
+
+
+class BrowserOnPrompt(io.StringIO):
+    """A person at a browser: when the address is printed, loads the page and its image and
+    clicks candidate 2 (a POST, as the page's button does)."""
+
+    def __init__(self):
+        super().__init__()
+        self.page = self.image = b""
+        self.thread = None
+
+    def write(self, text: str) -> int:
+        if text.startswith("Open http://127.0.0.1:"):
+            import threading
+            import urllib.request
+
+            url = text.split()[1]
+
+            def person():
+                self.page = urllib.request.urlopen(url, timeout=30).read()
+                self.image = urllib.request.urlopen(url + "view.png", timeout=30).read()
+                bad = urllib.request.Request(url + "choose", data=b"k=9", method="POST")
+                try:
+                    urllib.request.urlopen(bad, timeout=30)
+                except urllib.error.HTTPError as err:
+                    assert err.code == 400  # no candidate 9: refused, still waiting
+                ok = urllib.request.Request(url + "choose", data=b"k=2", method="POST")
+                urllib.request.urlopen(ok, timeout=30).read()
+
+            self.thread = threading.Thread(target=person)
+            self.thread.start()
+        return super().write(text)
+
+
+def test_the_web_page_shows_the_view_and_a_click_chooses(tiny_env, tmp_path):
+    from cathlog.control.expert_web import WebInput
+
+    drive_to_zone(tiny_env, 0)
+    browser = BrowserOnPrompt()
+    expert = _expert(tmp_path, WebInput(browser, timeout_s=120))
+    target = expert.target(tiny_env, zone_junction(tiny_env, {}))
+    browser.thread.join(30)
+    assert target.meta["candidate"] == 2 and target.meta["designated_by"] == "person"
+    assert b"2: " in browser.page and b"view.png" in browser.page
+    assert browser.image.startswith(b"\x89PNG")
