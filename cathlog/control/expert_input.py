@@ -201,7 +201,7 @@ class TerminalInput:
         for _ in range(self.max_tries):
             if self.keystrokes:
                 self._say(
-                    f"Press 1-{n} to pick a candidate, t to type a pose, s to skip"
+                    f"Press 1-{n} to pick a candidate, t to type a pose, s: skip (the policy acts)"
                     + (f" (view: {prompt.view})" if prompt.view else "")
                 )
                 key = self._key()

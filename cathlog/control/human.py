@@ -111,12 +111,14 @@ class HumanExpert(Expert):
         self.episode = 0
         self._env = None
         self._rng: np.random.Generator | None = None
+        self._declined: set[str] = set()
         self.asked = 0  # junctions the person was asked about
         self.decision_wall_s: list[float] = []  # each answered decision's wall time, s
 
     def reset(self, episode: int) -> None:
         self.episode = episode
         self._rng = None  # spawned from the episode's seed at its first junction
+        self._declined: set[str] = set()  # junctions skipped: the policy's for this episode
 
     def _say(self, text: str) -> None:
         self.output.write(text + "\n")
@@ -172,6 +174,8 @@ class HumanExpert(Expert):
     def target(self, env, junction: Junction) -> ExpertTarget | None:
         base = env.unwrapped
         self._env = base
+        if junction.key in self._declined:
+            return None  # skipped once: not asked again at every step of this episode
         if (
             math.isfinite(junction.arc_mm)
             and junction.arc_mm - base.sim.tip_arc > self.max_ahead_mm
@@ -225,6 +229,7 @@ class HumanExpert(Expert):
         started = time.monotonic()
         choice = self.chooser.choose(prompt)
         if choice.skip:
+            self._declined.add(junction.key)
             return None
         if choice.candidate:
             c = offered[choice.candidate - 1]
