@@ -103,6 +103,11 @@ FLAGS = ConfigFlags(
             metavar="NAME=VALUE",
             help="an env setting for every run (repeatable), e.g. --env-set obs_mode=privileged",
         ),
+        Flag(
+            "expert",
+            help="who designates the poses in the EIL runs: oracle, human (needs --workers 1), "
+            "human:scripted, replay:REC",
+        ),
         Flag("workers", help="runs at once; 0: every core (Ray: the cluster's CPUs)"),
         Flag("backend", choices=BACKENDS, help="local worker processes or Ray tasks"),
         Flag("ray_address", help='--backend ray: the cluster\'s address; "" = a local instance'),

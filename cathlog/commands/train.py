@@ -14,12 +14,20 @@ interventions, the wall time and the folder. ``--set NAME=VALUE`` sets any other
 from __future__ import annotations
 
 import argparse
+import dataclasses
+from pathlib import Path
 
 from cathlog import constants as K
 from cathlog.commands._flags import ConfigFlags, Flag
 from cathlog.train.algorithms import ALGORITHMS
-from cathlog.train.config import CROSSING_CHOICES, FRAME_CHOICES, TrainConfig, apply_overrides
-from cathlog.train.run import train
+from cathlog.train.config import (
+    CROSSING_CHOICES,
+    FRAME_CHOICES,
+    TrainConfig,
+    apply_overrides,
+    load_train_config,
+)
+from cathlog.train.run import CONFIG_FILE, Interrupted, train
 
 FLAGS = ConfigFlags(
     TrainConfig,
@@ -66,13 +74,28 @@ FLAGS = ConfigFlags(
             "device",
             help="the learner's torch device: cpu, or cuda where torch sees a GPU",
         ),
+        Flag(
+            "expert",
+            help="EIL variants: who designates the pose at a junction: oracle, human (you, at "
+            "this terminal), human:web (a local web page), human:scripted, replay:REC (a "
+            "recorded person, else the oracle)",
+        ),
         Flag("progress", "--quiet", help="no progress display"),
     ],
 )
+PEOPLE = ("human", "human:web")  # experts whose prompts need the terminal (no progress line)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     FLAGS.add_to(parser)
+    # not a field: continue an interrupted run from its folder
+    parser.add_argument(
+        "--resume",
+        default="",
+        metavar="RUN_DIR",
+        help="continue an interrupted run (Ctrl-C) at its next episode; its config is reused "
+        "(default: none)",
+    )
     # not a field: any other field of TrainConfig, by name
     parser.add_argument(
         "--set",
@@ -85,11 +108,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def config_from_args(args: argparse.Namespace) -> TrainConfig:
-    return apply_overrides(FLAGS.build(args), args.set)
+    config = apply_overrides(FLAGS.build(args), args.set)
+    if config.expert in PEOPLE:  # the person's prompts need the terminal
+        config = dataclasses.replace(config, progress=False)
+    return config
 
 
 def main(args: argparse.Namespace) -> int:
-    r = train(config_from_args(args))
+    if args.resume:
+        config = load_train_config(Path(args.resume) / CONFIG_FILE)
+        progress = not args.quiet and config.expert not in PEOPLE
+        config = dataclasses.replace(config, out=args.resume, progress=progress)
+    else:
+        config = config_from_args(args)
+    try:
+        r = train(config, resume=bool(args.resume))
+    except Interrupted as stop:
+        print(f"\n{stop}")
+        return 130  # the shell's code for a SIGINT
     converged = (
         f"converged at episode {r.converged_episode}"
         if r.converged_episode is not None

@@ -41,6 +41,23 @@ DETECTORS = ("info", "zone")  # ExpertInTheLoop's junction detection: env info /
 # q75: ~30 kB a step, so a paper-profile study fits in 10 GB); the others as `cathlog record`
 FRAME_CHOICES = ("training", "raw", "jpeg", "png", "video", "none")
 CROSSING_CHOICES = ("designated", "last_state", "off")  # MeasureCrossings' compare_at, or none
+# who designates the pose at a junction in the EIL variants (TrainConfig.expert): the scripted
+# oracle; a person at the terminal; a script answering through the person's input path (the
+# candidate nearest the oracle's pose); or replay:REC, a recorded person's designations
+EXPERT_CHOICES = ("oracle", "human", "human:scripted", "human:web", "replay:REC")
+REPLAY_PREFIX = "replay:"
+
+
+def check_expert(expert: str, flag: str = "--expert") -> None:
+    """Refuse an ``expert`` that is none of EXPERT_CHOICES (with the fix in the message)."""
+    if expert in EXPERT_CHOICES[:4]:
+        return
+    if expert.startswith(REPLAY_PREFIX) and expert[len(REPLAY_PREFIX) :]:
+        return
+    raise ConfigError(
+        f"{flag} must be oracle, human, human:scripted, human:web or replay:REC (REC a "
+        f"recording or a run folder of corrections), got {expert!r}"
+    )
 
 
 def frame_config(frames: str, every: int):
@@ -146,6 +163,12 @@ class TrainConfig:
     # corrects every junction, as the paper's Algorithm 1 reads; below 1 the policy practises
     # junctions itself before it is evaluated alone (README "Expert in the loop")
     eil_final_probability: float = 1.0
+    # who designates the pose (EXPERT_CHOICES): oracle (scripted, privileged), human (a person
+    # at the terminal, with an annotated view per junction), human:scripted (the candidate
+    # nearest the oracle's pose, through the person's input path), human:web (a person at a
+    # local web page, http://127.0.0.1), replay:REC (a recorded
+    # person's designations where the situation matches, else the oracle)
+    expert: str = "oracle"
 
     # --- sac-eil-gail-pre: the warm start from the expert dataset ---
     # bc: clone the expert's actions into the actor before the first episode (measured better
@@ -226,6 +249,7 @@ class TrainConfig:
                 f"{_flag('eil_final_probability')} must be in [0, 1], "
                 f"got {self.eil_final_probability}"
             )
+        check_expert(self.expert)
         if self.eil_detect not in DETECTORS:
             raise ConfigError(
                 f"{_flag('eil_detect')} must be one of {', '.join(DETECTORS)}, "
@@ -300,6 +324,7 @@ FLAGS: dict[str, str] = {
     "frame_every": "--frame-every",
     "bifurcation_error": "--bifurcation-error",
     "device": "--device",
+    "expert": "--expert",
 }
 
 

@@ -37,13 +37,13 @@ FLAGS = {
     "phantom show": "--out phantom",
     "phantom generate": "--check --check-episodes --count --family --jobs --max-seeds --no-sheet "
     "--out --overwrite --seed",
-    "train": "--algo --bifurcation-error --checkpoint-every --device --episodes --expert-data "
-    "--frame-every --frames --obs-mode --observation --out --overwrite --phantom --quiet --seed "
-    "--set",
+    "train": "--algo --bifurcation-error --checkpoint-every --device --episodes --expert --expert-data "
+    "--frame-every --frames --obs-mode --observation --out --overwrite --phantom --quiet --resume "
+    "--seed --set",
     "eval": "--checkpoint --episodes --frame-every --frames --out --overwrite --phantom --quiet "
     "--seed",
     "experiment": "--algos --backend --env-set --episodes --eval-episodes --eval-frames "
-    "--eval-phantoms --eval-seed --expert-episodes --expert-frame-every --expert-frames "
+    "--eval-phantoms --eval-seed --expert --expert-episodes --expert-frame-every --expert-frames "
     "--expert-seed --first-seed --no-report --no-scale-schedule --no-views --out --overwrite "
     "--phantom --profile --quiet --ray-address --retries --seeds --set --view-episodes --workers",
 }

@@ -147,6 +147,7 @@ from cathlog.record.schema.records import (  # noqa: F401
     REPLAY_VERDICTS,
     BifurcationError,
     EpisodeSummary,
+    ExpertCandidate,
     ExpertCorrection,
     FuzzyDiff,
     FuzzyStep,

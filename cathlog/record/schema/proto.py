@@ -111,6 +111,20 @@ _PROTO_SPEC: dict[str, tuple[tuple[int, str, str, bool], ...]] = {
         (21, "side_final", "int64", False),
         (22, "encoder_start_deg", "double", False),
         (23, "encoder_final_deg", "double", False),
+        # who designated the pose and how (appended for issue 24; absent in older files)
+        (24, "designated_by", "string", False),
+        (25, "designation", "string", False),
+        (26, "candidate", "int64", False),
+        (27, "candidates", "ExpertCandidate", True),
+        (28, "decision_wall_s", "double", False),
+        (29, "view", "string", False),
+    ),
+    "ExpertCandidate": (
+        (1, "number", "uint32", False),
+        (2, "pose", "Pose2", False),
+        (3, "daughter", "string", False),
+        (4, "theta_deg", "double", False),
+        (5, "side", "int64", False),
     ),
     "FuzzyStep": (
         (1, "episode", "uint32", False),
