@@ -37,9 +37,9 @@ FLAGS = {
     "phantom show": "--out phantom",
     "phantom generate": "--check --check-episodes --count --family --jobs --max-seeds --no-sheet "
     "--out --overwrite --seed",
-    "train": "--algo --bifurcation-error --checkpoint-every --device --episodes --expert --expert-data "
-    "--frame-every --frames --obs-mode --observation --out --overwrite --phantom --quiet --resume "
-    "--seed --set",
+    "train": "--algo --bifurcation-error --checkpoint-every --device --episodes --expert "
+    "--expert-data --frame-every --frames --obs-mode --observation --out --overwrite --phantom "
+    "--quiet --resume --seed --set",
     "eval": "--checkpoint --episodes --frame-every --frames --out --overwrite --phantom --quiet "
     "--seed",
     "experiment": "--algos --backend --env-set --episodes --eval-episodes --eval-frames "
