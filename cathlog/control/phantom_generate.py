@@ -25,7 +25,7 @@ from typing import Literal
 
 import numpy as np
 
-from cathlog.control.solvable import SolvableConfig, check_solvable
+from cathlog.control import solvable  # called through the module: a test stands in for it
 from cathlog.errors import ConfigError
 from cathlog.progress import progress as bar_of
 from cathlog.sim.catalog import load_phantom
@@ -93,7 +93,7 @@ def _one(family: str, seed: int, check: str, episodes: int) -> dict:
         "check_s": 0.0,
     }
     if check == "expert":
-        v = check_solvable(g.phantom, SolvableConfig(episodes=episodes))
+        v = solvable.check_solvable(g.phantom, solvable.SolvableConfig(episodes=episodes))
         row.update(
             solved=v.solved,
             check_s=v.seconds,
