@@ -25,10 +25,11 @@ import sys
 import time
 import traceback
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from cathlog import untrusted
 from cathlog.datasets import ConvertConfig, convert
 from cathlog.errors import ExperimentError
 from cathlog.experiment.plan import PLAN_FILE, Task
@@ -58,6 +59,9 @@ class TaskCall:
     task: dict[str, Any]  # Task.to_dict()
     plan_hash: str
     attempt: int = 1
+    # the limits on untrusted files in force where the study was started (--limit): workers
+    # are fresh processes (spawn, Ray) that would otherwise run with the defaults
+    limits: untrusted.Limits = field(default_factory=untrusted.limits)
 
     @property
     def task_id(self) -> str:
@@ -141,6 +145,7 @@ def execute_task(call: TaskCall) -> dict[str, Any]:
     import torch
 
     torch.set_num_threads(1)
+    untrusted.set_limits(call.limits)
     root = Path(call.root)
     task = Task.from_dict(call.task)
     check_reachable(root, call.plan_hash)

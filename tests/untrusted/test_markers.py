@@ -3,6 +3,7 @@ nothing as finished, so the run (or the report) is redone."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 
@@ -75,3 +76,27 @@ def test_a_deep_plan_is_one_clear_error(tmp_path):
     (tmp_path / PLAN_FILE).write_text("[" * 100_000)
     with pytest.raises(ExperimentError, match=r"not a readable study plan.*JSON nesting"):
         read_plan(tmp_path)
+
+
+def test_a_study_task_carries_the_limits_in_force_to_its_worker(tmp_path, monkeypatch):
+    # --limit on `cathlog experiment` reaches workers started fresh (spawn, Ray): the call
+    # carries the limits, and the worker puts them in force before it reads anything
+    import pickle
+
+    from cathlog.experiment import tasks
+
+    raised = dataclasses.replace(untrusted.Limits(), vessels=12_345)
+    with untrusted.using(raised):
+        call = tasks.TaskCall(str(tmp_path), {"id": "x"}, "hash")
+    assert pickle.loads(pickle.dumps(call)).limits.vessels == 12_345
+    seen = {}
+
+    def stop(root, plan_hash):  # the first thing the task does after the limits are set
+        seen["vessels"] = untrusted.limits().vessels
+        raise RuntimeError("stop here")
+
+    monkeypatch.setattr(tasks, "check_reachable", stop)
+    monkeypatch.setattr(tasks.Task, "from_dict", staticmethod(lambda d: d))
+    with untrusted.using(untrusted.Limits()), pytest.raises(RuntimeError, match="stop here"):
+        tasks.execute_task(call)
+    assert seen["vessels"] == 12_345
