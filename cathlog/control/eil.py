@@ -51,6 +51,8 @@ INFO_CORRECTION = K.INFO_CORRECTION
 INFO_EXPERT_IMAGE = K.INFO_EXPERT_IMAGE
 
 JunctionDetector = Callable[[Any, dict], Junction | None]
+# (env, junction, the policy's proposed action) -> True: let the policy's step run uncorrected
+ProposalGate = Callable[[Any, Junction, np.ndarray], bool]
 
 
 def _junction_ahead(base) -> Junction | None:
@@ -82,6 +84,49 @@ def zone_junction(env, info: dict) -> Junction | None:
     if not base.next_branch_mm() <= base.config.bifurcation_zone_mm:
         return None
     return _junction_ahead(base)
+
+
+class WouldFail:
+    """A selective expert (HG-DAgger, RLIF): it lets the policy's proposal run unless that
+    step would carry the tip across ``junction`` into another way than the route's.
+
+    The check is the simulator's own branch rule without its noise
+    (:func:`~cathlog.control.policies.junction_margin`), applied to the pose the proposal
+    would leave: the robot rotates first (the tip follows through the backlash,
+    :meth:`~cathlog.sim.catheter.CatheterSim.preview_rotation`), then pushes (the mean slip).
+    A proposal that stops short of the branch point is always let through (the policy may be
+    setting the bend first; ``reach_tolerance_mm`` covers the slip's noise); one that crosses
+    is accepted when the route's way beats every
+    other by at least ``margin`` (cosine units; the junction noise has a std of 0.03). It
+    reads the simulator and changes nothing. Junctions off the route (the tip in a wrong
+    vessel already) are not this expert's: the proposal runs.
+    """
+
+    def __init__(self, margin: float = 0.05, reach_tolerance_mm: float = 1.0):
+        self.margin, self.reach_tolerance_mm = margin, reach_tolerance_mm
+
+    def __call__(self, env, junction: Junction, action: np.ndarray) -> bool:
+        from cathlog.control.policies import junction_margin, junctions_ahead
+
+        base = env.unwrapped
+        sim, c = base.sim, base.config
+        a = np.clip(np.asarray(action, dtype=float).reshape(-1), -1.0, 1.0)
+        ahead = junction.arc_mm - sim.tip_arc
+        push = float(a[0]) * c.max_translation_mm * sim.config.slip_factor
+        if push < ahead - self.reach_tolerance_mm:
+            return True
+        if sim.tip_vessel not in base.phantom.route():
+            return True
+        decisions = [
+            d
+            for d in junctions_ahead(base, sim.tip_vessel, sim.tip_arc, junction.arc_mm + 1e-6)
+            if abs(d[0] - junction.arc_mm) < 1e-6
+        ]
+        if not decisions:
+            return True
+        _, tip_angle = sim.preview_rotation(math.radians(float(a[1]) * c.max_rotation_deg))
+        b, enter = decisions[0]
+        return junction_margin(base, b, enter, tip_angle) >= self.margin
 
 
 @dataclass(frozen=True)
@@ -118,6 +163,9 @@ class ExpertInTheLoop(gym.Wrapper):
         correction: the loop's thresholds, when ``loop`` is not given.
         detect: ``(env, last_info) -> Junction | None``; default :func:`info_junction`.
         pose_source: the loop's perception; default the vision pipeline.
+        accept: ``(env, junction, proposed_action) -> bool``; when given, a detected
+            junction is corrected only if it returns False for the policy's proposal (a
+            selective expert, e.g. :class:`WouldFail`); None: every junction (the paper's).
     """
 
     def __init__(
@@ -130,8 +178,11 @@ class ExpertInTheLoop(gym.Wrapper):
         correction: CorrectionConfig | None = None,
         detect: JunctionDetector | None = None,
         pose_source: PoseSource | None = None,
+        accept: ProposalGate | None = None,
     ):
         super().__init__(env)
+        self.accept = accept
+        self.accepted = 0  # proposals at a detected junction the selective expert let run
         self.expert = expert or OracleExpert()
         if loop is None:
             loop = CorrectionLoop(
@@ -159,7 +210,10 @@ class ExpertInTheLoop(gym.Wrapper):
         policy_action = np.asarray(action, dtype=np.float32).copy()
         target, junction = None, self.detect(self.env, self._last_info)
         if junction is not None and self._attempts.get(junction.key, 0) < self.config.max_attempts:
-            target = self.expert.target(self.env, junction)
+            if self.accept is not None and self.accept(self.env, junction, policy_action):
+                self.accepted += 1
+            else:
+                target = self.expert.target(self.env, junction)
         if target is not None:
             self._attempts[junction.key] = self._attempts.get(junction.key, 0) + 1
         if target is None:

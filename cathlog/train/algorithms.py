@@ -10,6 +10,12 @@ three switches, as in the paper's ablation (Table I) plus one warm-started varia
     sac-eil             SAC      -            yes                -
     sac-eil-gail        SAC      yes          yes                -
     sac-eil-gail-pre    SAC      yes          yes                from the expert dataset
+    sac-hil             SAC      -            selective (ours)   -
+
+``sac-hil`` is ours, not the paper's (:mod:`cathlog.train.hil`): the expert corrects a junction
+only when the policy's proposal would take the wrong way, the overridden proposal is labelled
+with a failure's reward, half of every batch comes from the interventions, and a Q-filtered
+behaviour-cloning term pulls the actor towards them; its policy is meant to steer alone.
 """
 
 from __future__ import annotations
@@ -30,12 +36,20 @@ class AlgorithmSpec:
     gail: bool = False  # hybrid reward with the discriminator's r_GAIL (paper eq. 14-16)
     eil: bool = False  # the expert corrects at bifurcations from ``correction_start`` on
     pretrain: bool = False  # warm start from the expert dataset (see TrainConfig.pretrain)
+    # a selective expert, the overridden proposals labelled, intervention batches and a
+    # Q-filtered BC term (cathlog.train.hil; TrainConfig's hil_* fields)
+    hil: bool = False
     paper_name: str = ""  # the name in the paper's Table I
 
     @property
     def needs_expert_data(self) -> bool:
         """GAIL's discriminator and the warm start read the expert dataset."""
         return self.gail or self.pretrain
+
+    @property
+    def expert_in_loop(self) -> bool:
+        """An expert corrects at junctions (every one, or selectively for ``hil``)."""
+        return self.eil or self.hil
 
 
 ALGORITHMS: dict[str, AlgorithmSpec] = {
@@ -47,6 +61,7 @@ ALGORITHMS: dict[str, AlgorithmSpec] = {
         AlgorithmSpec("sac-eil", "sac", eil=True, paper_name="SAC-EIL"),
         AlgorithmSpec("sac-eil-gail", "sac", gail=True, eil=True, paper_name="SAC-EIL-GAIL"),
         AlgorithmSpec("sac-eil-gail-pre", "sac", gail=True, eil=True, pretrain=True),
+        AlgorithmSpec("sac-hil", "sac", hil=True),
     )
 }
 # the paper's five, in the order of its Table I

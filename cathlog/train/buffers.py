@@ -68,6 +68,7 @@ class HybridReplayBuffer(ReplayBuffer):
         self.relabel: RewardRelabel | None = None
         self.expert: ExpertData | None = None
         self.expert_fraction = 0.0
+        self.reward_scale = 1.0  # TrainConfig.reward_scale, applied after the relabelling
 
     def attach(
         self,
@@ -106,9 +107,13 @@ class HybridReplayBuffer(ReplayBuffer):
         return self._relabelled(super()._get_samples(batch_inds, env=env))
 
     def _relabelled(self, samples: ReplayBufferSamples) -> ReplayBufferSamples:
-        if self.relabel is None:
+        if self.relabel is None and self.reward_scale == 1.0:
             return samples
-        rewards = self.relabel(samples.observations, samples.actions, samples.rewards)
+        rewards = samples.rewards
+        if self.relabel is not None:
+            rewards = self.relabel(samples.observations, samples.actions, rewards)
+        if self.reward_scale != 1.0:
+            rewards = rewards * self.reward_scale
         # _replace keeps the n-step ``discounts`` field (None here: n_steps = 1)
         return samples._replace(rewards=rewards)
 

@@ -39,6 +39,7 @@ DETECTORS = ("info", "zone")  # ExpertInTheLoop's junction detection: env info /
 # q75: ~30 kB a step, so a paper-profile study fits in 10 GB); the others as `cathlog record`
 FRAME_CHOICES = ("training", "raw", "jpeg", "png", "video", "none")
 CROSSING_CHOICES = ("designated", "last_state", "off")  # MeasureCrossings' compare_at, or none
+DEMO_SOURCES = ("interventions", "interventions+data")  # sac-hil's second buffer
 
 
 def frame_config(frames: str, every: int):
@@ -91,6 +92,13 @@ class TrainConfig:
     gamma: float = 0.99
     tau: float = 0.005
     td3_noise_std: float = 0.1  # TD3's Gaussian action noise (SB3's default is none)
+    # every learner's rewards are multiplied by this when a batch is drawn (after the hybrid
+    # relabelling); 1 = the paper's reward as it is (docs/learning.md)
+    reward_scale: float = 1.0
+    # the 20-step limit: True = a time-limit truncation that bootstraps (SB3's default,
+    # handle_timeout_termination); False = the episode ends there, as the paper's robot sees
+    # it (its step fraction is in the observation, so either is Markov)
+    time_limit_bootstrap: bool = True
 
     # --- the hybrid reward, paper eq. 3 and 14-16: R = w_SAC r_env + w_GAIL r_GAIL + eps ---
     warmup_episodes: int = 50  # Algorithm 1: episodes < 50 are pure SAC (R = r_env)
@@ -118,6 +126,19 @@ class TrainConfig:
     # corrects every junction, as the paper's Algorithm 1 reads; below 1 the policy practises
     # junctions itself before it is evaluated alone (README "Expert in the loop")
     eil_final_probability: float = 1.0
+
+    # --- sac-hil (ours, cathlog.train.hil): a selective expert and learning from it ---
+    # the episode from which the selective expert watches (correction_start is the paper's
+    # 50 for the EIL variants): it steps in only where the policy would fail, so from the start
+    hil_start: int = 0
+    # the expert takes a junction only when the proposal would cross it into another way than
+    # the route's, or win it by less than this margin (cosine units; junction noise std 0.03)
+    hil_gate_margin: float = 0.05
+    # the stopped proposal is stored as (s, a_proposed, this reward, terminal); null: not
+    hil_override_reward: float | None = -150.0
+    hil_demo_fraction: float = 0.5  # share of every batch drawn from the expert's transitions
+    hil_demo_source: str = "interventions"  # or interventions+data (the expert dataset too)
+    hil_bc_weight: float = 1.0  # Q-filtered behaviour cloning on intervention samples; 0: off
 
     # --- sac-eil-gail-pre: the warm start from the expert dataset ---
     # bc: clone the expert's actions into the actor before the first episode (measured better
@@ -171,6 +192,9 @@ class TrainConfig:
             "checkpoint_every",
             "td3_noise_std",
             "eil_zone_mm",
+            "reward_scale",
+            "hil_bc_weight",
+            "hil_start",
         )
         for name in non_negative:
             if getattr(self, name) < 0:
@@ -195,6 +219,20 @@ class TrainConfig:
             raise ConfigError(
                 f"{_flag('eil_final_probability')} must be in [0, 1], "
                 f"got {self.eil_final_probability}"
+            )
+        if not 0.0 <= self.hil_demo_fraction < 1.0:
+            raise ConfigError(
+                f"{_flag('hil_demo_fraction')} must be in [0, 1), got {self.hil_demo_fraction}"
+            )
+        if self.hil_demo_source not in DEMO_SOURCES:
+            raise ConfigError(
+                f"{_flag('hil_demo_source')} must be one of {', '.join(DEMO_SOURCES)}, "
+                f"got {self.hil_demo_source!r}"
+            )
+        if spec.hil and "data" in self.hil_demo_source and not self.expert_data:
+            raise ConfigError(
+                f"--set hil_demo_source={self.hil_demo_source} needs the expert dataset: pass "
+                "--expert-data DIR"
             )
         if self.eil_detect not in DETECTORS:
             raise ConfigError(

@@ -29,6 +29,8 @@ from cathlog.control.eil import (
     EILConfig,
     ExpertInTheLoop,
     JunctionDetector,
+    ProposalGate,
+    WouldFail,
     info_junction,
     zone_junction,
 )
@@ -151,16 +153,22 @@ class TrainEpisodes(gym.Wrapper):
 
 
 def make_expert_in_the_loop(
-    env: gym.Env, detect: JunctionDetector, *, seed: int | None = None
+    env: gym.Env,
+    detect: JunctionDetector,
+    *,
+    seed: int | None = None,
+    accept: ProposalGate | None = None,
 ) -> ExpertInTheLoop:
     """The scripted oracle and the fuzzy loop around ``env``, both on vision poses; the
-    expert's ExtractPose(I_expert) gets its own pose source, as in the demonstrator."""
+    expert's ExtractPose(I_expert) gets its own pose source, as in the demonstrator.
+    ``accept``: a selective expert's check of the policy's proposal (``sac-hil``)."""
     expert = OracleExpert(pose_source=make_pose_source("vision", env, track=False))
     return ExpertInTheLoop(
         env,
         expert,
         detect=detect,
         pose_source=make_pose_source("vision", env),
+        accept=accept,
     )
 
 
@@ -168,7 +176,7 @@ def loop_config_sections(config: Any) -> dict[str, Any]:
     """The EIL variants' expert-loop sections for the recording: what
     :func:`make_expert_in_the_loop` builds (its defaults), so ``cathlog replay`` rebuilds the
     same correction loop from a training run."""
-    if not config.spec.eil:
+    if not config.spec.expert_in_loop:
         return {}
     return eil_sections(EILConfig(), CorrectionLoop())
 
@@ -193,16 +201,17 @@ def make_train_env(
     """
     clock = clock or TrainClock()
     env: gym.Env = BifurcationNavEnv(env_config or config.env)
-    if config.spec.eil if expert is None else expert:
+    if config.spec.expert_in_loop if expert is None else expert:
         gate = FromEpisode(
             make_detector(config),
             clock,
-            config.correction_start,
+            config.hil_start if config.spec.hil else config.correction_start,
             final_probability=config.eil_final_probability,
             end=config.episodes,
             seed=config.seed,
         )
-        env = make_expert_in_the_loop(env, gate)
+        accept = WouldFail(config.hil_gate_margin) if config.spec.hil else None
+        env = make_expert_in_the_loop(env, gate, accept=accept)
     if recorder is not None:
         from cathlog.record.wrapper import RecordEpisodes
 

@@ -146,6 +146,7 @@ def build_model(config: TrainConfig, env, expert: ExpertData | None, clock: Trai
     from cathlog.train.buffers import HybridReplayBuffer, RewardRelabel
     from cathlog.train.discriminator import Discriminator
     from cathlog.train.gail import GailTrainer
+    from cathlog.train.hil import CathlogHilSAC, HilReplayBuffer, HilSettings
     from cathlog.train.learners import LEARNER_CLASSES, TrainerParts
 
     spec = config.spec
@@ -158,7 +159,9 @@ def build_model(config: TrainConfig, env, expert: ExpertData | None, clock: Trai
         "gamma": config.gamma,
         "train_freq": 1,
         "gradient_steps": config.gradient_steps,
-        "replay_buffer_class": HybridReplayBuffer,
+        "replay_buffer_class": HilReplayBuffer if spec.hil else HybridReplayBuffer,
+        # False: the 20-step limit ends the episode for the critic (no bootstrap)
+        "replay_buffer_kwargs": {"handle_timeout_termination": config.time_limit_bootstrap},
         "policy_kwargs": {"net_arch": list(config.net_arch)},
         "seed": config.seed,
         "device": "cpu",
@@ -166,7 +169,8 @@ def build_model(config: TrainConfig, env, expert: ExpertData | None, clock: Trai
     }
     if spec.learner == "td3" and config.td3_noise_std > 0:
         kwargs["action_noise"] = NormalActionNoise(np.zeros(2), np.full(2, config.td3_noise_std))
-    model = LEARNER_CLASSES[spec.learner]("MlpPolicy", env, **kwargs)
+    model_class = CathlogHilSAC if spec.hil else LEARNER_CLASSES[spec.learner]
+    model = model_class("MlpPolicy", env, **kwargs)
     # SB3's own logger would make an empty folder in the temp dir for every run (configure()
     # with no folder); everything a run reports goes to its recording and episodes.csv
     from stable_baselines3.common.logger import Logger
@@ -199,6 +203,13 @@ def build_model(config: TrainConfig, env, expert: ExpertData | None, clock: Trai
     model.replay_buffer.attach(
         relabel, expert if mix else None, config.expert_fraction if mix else 0.0
     )
+    model.replay_buffer.reward_scale = config.reward_scale
+    if spec.hil:
+        model.hil = HilSettings(
+            override_reward=config.hil_override_reward, bc_weight=config.hil_bc_weight
+        )
+        data = expert if "data" in config.hil_demo_source else None
+        model.replay_buffer.attach_demos(config.hil_demo_fraction, data)
     torch.set_num_threads(1)
     return model
 
@@ -231,7 +242,8 @@ def train(config: TrainConfig, *, expert: ExpertData | None = None) -> TrainResu
     torch.set_num_threads(1)
     start = time.monotonic()
     spec = config.spec
-    if spec.needs_expert_data and expert is None:
+    needs_data = spec.needs_expert_data or (spec.hil and "data" in config.hil_demo_source)
+    if needs_data and expert is None:
         expert = load_expert_data(config.expert_data)
     out = prepare_out(config.out_dir, config.overwrite)
     write_json_atomic(out / CONFIG_FILE, config.to_dict())
@@ -245,7 +257,7 @@ def train(config: TrainConfig, *, expert: ExpertData | None = None) -> TrainResu
     recorder = _recorder(config, out, config.phantom)
     with recorder, bar:
         env = make_train_env(config, clock=clock, recorder=recorder)
-        model = build_model(config, env, expert if spec.needs_expert_data else None, clock)
+        model = build_model(config, env, expert if needs_data else None, clock)
         parts = model.cathlog_parts
         disc = parts.gail.discriminator if parts.gail is not None else None
 

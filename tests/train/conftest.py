@@ -32,6 +32,7 @@ def tiny_config(tmp_path, algo: str = "sac", **overrides) -> TrainConfig:
         warmup_episodes=2,
         schedule_episodes=6,
         correction_start=2,
+        hil_start=2,
         bc_steps=20,
         checkpoint_every=3,
         progress=False,

@@ -1,4 +1,4 @@
-"""Each of the six configurations trains, records every episode and checkpoints; runs repeat."""
+"""Each of the seven configurations trains, records every episode and checkpoints; runs repeat."""
 
 from __future__ import annotations
 
@@ -50,6 +50,11 @@ def test_each_configuration_trains_records_and_checkpoints(tmp_path, expert, alg
         # no correction before correction_start (2), and the expert did correct after it
         assert log["interventions"][:2].sum() == 0
         assert log["interventions"][2:].sum() > 0
+        assert log["interventions"].sum() == steps["is_intervention"].sum()
+    elif ALGORITHMS[algo].hil:
+        # the selective expert: none before correction_start, then only where a proposal
+        # would have taken the wrong way (maybe none in six tiny episodes)
+        assert log["interventions"][:2].sum() == 0
         assert log["interventions"].sum() == steps["is_intervention"].sum()
     else:
         assert log["interventions"].sum() == 0

@@ -1,0 +1,207 @@
+"""What a learner does over training, read back from its run folders (issue 19's diagnosis).
+
+::
+
+    python benchmarks/bench_learner.py diagnose RUN [RUN ...] [--block 50]
+    python benchmarks/bench_learner.py table RUN [RUN ...]
+
+``RUN`` is a training run folder (``train.mcap``, ``episodes.csv``; an ``eval/`` folder beside
+them if ``cathlog eval`` ran), or a folder above several (every run folder under it is read).
+
+``diagnose`` prints, per run and per block of ``--block`` episodes:
+
+* how episodes end: success / out of view / push limit / time limit (``episodes.csv``);
+* where the tip is when an episode fails (the vessel of its last step, ``train.mcap``);
+* the junction crossings (the recording's ``bifurcation_errors``, every algorithm): how many,
+  how many entered another vessel than the route's, the crossing's rotation error against
+  the orientation that enters the route's daughter (``|e_rot_deg|``, the oracle's designated
+  pose) for the right and the wrong crossings, and who crossed (policy or expert);
+* pulling back: the share of the policy's steps with a negative translation, the mean reward
+  they earned, and how many of them were taken in an off-route vessel;
+* the learner: mean critic value of the first state (``q_start``) against the discounted return
+  the episode earned (``mc_return``), SAC's entropy coefficient at the block's end, the critic
+  loss, the interventions per episode.
+
+``table`` prints one row per run for the ablation table of ``docs/learning.md``: variant (the
+TrainConfig fields that differ from the defaults), seed, training success, last 50, episodes
+to convergence (``>N``: censored), interventions per episode over the last 50, and the final
+policy's success alone (the run's ``eval/*/eval-summary.json``), then the mean per variant.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from cathlog.record.reader import read_episodes, read_steps
+from cathlog.sim.phantom import load_phantom
+from cathlog.train.config import TrainConfig, load_train_config
+from cathlog.train.metrics import convergence_episode
+
+ENDINGS = ("success", "out_of_view", "push_limit", "max_steps")
+
+
+def run_folders(paths: list[str]) -> list[Path]:
+    out: list[Path] = []
+    for p in map(Path, paths):
+        if (p / "episodes.csv").exists():
+            out.append(p)
+        else:
+            out += sorted(q.parent for q in p.rglob("episodes.csv") if "eval" not in q.parts)
+    return out
+
+
+def variant(config: TrainConfig) -> str:
+    """The fields of ``config`` that differ from TrainConfig's defaults (not seed or paths)."""
+    base = TrainConfig(algo=config.algo, expert_data=config.expert_data).to_dict()
+    skip = {"seed", "out", "overwrite", "progress", "frames", "frame_every", "checkpoint_every"}
+    diff = [
+        f"{k}={v}"
+        for k, v in config.to_dict().items()
+        if k not in skip and k != "env" and base.get(k) != v
+    ]
+    return " ".join([config.algo, *diff])
+
+
+def eval_success(run: Path) -> float | None:
+    for path in sorted((run / "eval").glob("*/eval-summary.json")):
+        data = json.loads(path.read_text())
+        if data.get("phantom", "renal") in ("renal", "") or "renal" in path.parent.name:
+            return float(data["success_rate"])
+    return None
+
+
+def ending(row: pd.Series) -> str:
+    return "success" if bool(row["success"]) else str(row["failure"] or "other")
+
+
+def diagnose(run: Path, block: int) -> None:
+    config = load_train_config(run / "train-config.json")
+    episodes = pd.read_csv(run / "episodes.csv")
+    route = load_phantom(config.env.phantom).route()
+    steps = read_steps(run / "train.mcap")
+    summaries = read_episodes(run / "train.mcap")
+    last_vessel = steps.groupby("episode")["vessel"].last()
+    print(f"\n== {run}  ({variant(config)}, seed {config.seed}; route {' -> '.join(route)})")
+    head = (
+        "episodes  success oov  push  time | fail: tip in (top 3)              | cross wrong"
+        " |erot| ok/wrong (n pol/exp) | pull% r(pull) offroute | q_start mc_ret ent_coef"
+        " critic_loss interv/ep"
+    )
+    print(head)
+    for lo in range(0, len(episodes), block):
+        ep = episodes.iloc[lo : lo + block]
+        ids = set(ep["episode"])
+        ends = ep.apply(ending, axis=1).value_counts()
+        counts = " ".join(f"{int(ends.get(k, 0)):4d}" for k in ENDINGS)
+        fails = [e for e in ep["episode"] if not bool(episodes.loc[e, "success"])]
+        where = last_vessel.reindex(fails).value_counts().head(3)
+        where_s = ", ".join(f"{v} {n}" for v, n in where.items()) or "-"
+        crossings = [
+            c
+            for _, s in summaries[summaries["episode"].isin(ids)].iterrows()
+            for c in (s["bifurcation_errors"] or [])
+        ]
+        n_cross = len(crossings)
+        wrong = [c for c in crossings if c.get("entered") and not c.get("intended")]
+        ok = [c for c in crossings if c.get("intended")]
+
+        def erot(cs: list[dict]) -> str:
+            vals = [abs(c["e_rot_deg"]) for c in cs if c.get("e_rot_deg") is not None]
+            return f"{np.mean(vals):5.1f}" if vals else "    -"
+
+        by = [c.get("source", "") for c in crossings]
+        n_pol = sum(1 for b in by if b != "fuzzy")
+        st = steps[steps["episode"].isin(ids) & (steps["source"] == "policy")]
+        pull = st[st["action.translation"] < 0]
+        pull_pct = len(pull) / max(1, len(st))
+        r_pull = pull["reward"].mean() if len(pull) else float("nan")
+        offroute = int((~pull["vessel"].isin(route)).sum())
+        ent = ep["ent_coef"].iloc[-1] if "ent_coef" in ep else float("nan")
+        crit = ep["critic_loss"].mean() if "critic_loss" in ep else float("nan")
+        q0 = ep["q_start"].mean() if "q_start" in ep else float("nan")
+        mc = ep["mc_return"].mean() if "mc_return" in ep else float("nan")
+        print(
+            f"{lo:4d}-{lo + len(ep) - 1:<4d} {counts} | {where_s:34s} |"
+            f" {n_cross:5d} {len(wrong):5d}"
+            f"  {erot(ok)}/{erot(wrong)} ({n_pol:3d}/{n_cross - n_pol:3d})  | {pull_pct:4.0%}"
+            f" {r_pull:7.2f} {offroute:5d}    | {q0:7.1f} {mc:6.1f} {ent:8.3f} {crit:11.1f}"
+            f" {ep['interventions'].mean():6.2f}"
+        )
+
+
+def table(runs: list[Path]) -> None:
+    rows = []
+    for run in runs:
+        config = load_train_config(run / "train-config.json")
+        ep = pd.read_csv(run / "episodes.csv")
+        s = ep["success"].astype(bool).to_numpy()
+        rows.append(
+            {
+                "variant": variant(config),
+                "seed": config.seed,
+                "train": float(s.mean()),
+                "last50": float(s[-50:].mean()),
+                "converged": convergence_episode(s),
+                "n": len(s),
+                "interv50": float(ep["interventions"].iloc[-50:].mean()),
+                "alone": eval_success(run),
+            }
+        )
+    print(
+        "variant | seed | training success | last 50 | episodes to convergence |"
+        " interventions/ep (last 50) | alone on renal"
+    )
+    for r in rows:
+        conv = f">{r['n']}" if r["converged"] is None else str(r["converged"])
+        alone = "-" if r["alone"] is None else f"{r['alone']:.1%}"
+        print(
+            f"{r['variant']} | {r['seed']} | {r['train']:.1%} | {r['last50']:.1%} | {conv} |"
+            f" {r['interv50']:.2f} | {alone}"
+        )
+    print("\nper variant (mean over seeds; convergence: median, censored = never):")
+    for v in dict.fromkeys(r["variant"] for r in rows):
+        rs = [r for r in rows if r["variant"] == v]
+        conv = sorted(r["converged"] if r["converged"] is not None else np.inf for r in rs)
+        med = statistics.median(conv)
+        alone = [r["alone"] for r in rs if r["alone"] is not None]
+        alone_s = f"{statistics.mean(alone):.1%} (worst {min(alone):.1%})" if alone else "-"
+        print(
+            f"{v} | {len(rs)} seeds ({', '.join(str(r['seed']) for r in rs)}) |"
+            f" {statistics.mean(r['train'] for r in rs):.1%} |"
+            f" {statistics.mean(r['last50'] for r in rs):.1%} |"
+            f" {'>' + str(rs[0]['n']) if med == np.inf else int(med)}"
+            f" ({sum(r['converged'] is not None for r in rs)}/{len(rs)} converged) |"
+            f" {statistics.mean(r['interv50'] for r in rs):.2f} | {alone_s}"
+        )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    d = sub.add_parser("diagnose")
+    d.add_argument("runs", nargs="+")
+    d.add_argument("--block", type=int, default=50)
+    t = sub.add_parser("table")
+    t.add_argument("runs", nargs="+")
+    args = ap.parse_args()
+    runs = run_folders(args.runs)
+    if not runs:
+        sys.exit("no run folder (episodes.csv) under the given paths")
+    if args.cmd == "diagnose":
+        for run in runs:
+            diagnose(run, args.block)
+    else:
+        table(runs)
+
+
+if __name__ == "__main__":
+    main()

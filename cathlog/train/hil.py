@@ -1,0 +1,160 @@
+"""``sac-hil``: SAC that learns from a selective expert's interventions and steers alone.
+
+The paper's expert corrects every junction from episode 50 on, so its policy never acts at a
+junction before it is evaluated alone (issue 19). ``sac-hil`` keeps the expert in the loop
+but takes three mechanisms from the methods that learn policies which act alone afterwards
+(``/work/shared/LEARNING-ANCHORS.md``):
+
+* **a selective expert** (HG-DAgger, RLIF): at a junction the policy's proposal runs unless
+  it would carry the tip into another way than the route's
+  (:class:`cathlog.control.eil.WouldFail`, margin ``hil_gate_margin``); so the policy
+  practises every junction it already gets right and the interventions fall as it learns;
+* **the overridden proposal is labelled** (RLIF: the step that drew an intervention is
+  penalised): beside the expert's transition, the buffer stores ``(s, a_proposed,
+  hil_override_reward, terminal)``, so the critic learns that the action the expert
+  stopped is bad, not only that the expert's is good;
+* **a second buffer of intervention transitions with symmetric sampling** (HIL-SERL, RLPD):
+  ``hil_demo_fraction`` of every batch comes from the expert's transitions (the online
+  interventions; with ``hil_demo_source = "interventions+data"`` also the expert dataset),
+  and a **Q-filtered behaviour-cloning** term (``hil_bc_weight``) pulls the actor's
+  deterministic action towards the expert's where the critic rates the expert's higher
+  (AWAC / Nair et al.'s Q filter), one actor step per ``train`` call.
+
+Everything here subclasses SB3 at its hooks (``_store_transition``, ``train``, the buffer's
+``sample``); nothing of SB3 is copied.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+from stable_baselines3.common.type_aliases import ReplayBufferSamples
+
+from cathlog import constants as K
+from cathlog.train.buffers import HybridReplayBuffer
+from cathlog.train.expert_data import ExpertData
+from cathlog.train.learners import CathlogSAC
+
+
+@dataclass
+class HilSettings:
+    """What ``sac-hil`` adds to the learner (TrainConfig's ``hil_*`` fields)."""
+
+    override_reward: float | None = -150.0  # None: the overridden proposal is not stored
+    bc_weight: float = 1.0  # 0: no behaviour-cloning term
+    bc_batch: int = 128
+
+
+class HilReplayBuffer(HybridReplayBuffer):
+    """HybridReplayBuffer whose batches draw ``demo_fraction`` from the expert's transitions:
+    the interventions stored online (flag ``is_intervention``) and, optionally, an expert
+    dataset; while there is none, the whole batch is the online buffer's."""
+
+    def __init__(self, *args: Any, **kwargs: Any):
+        super().__init__(*args, **kwargs)
+        self.demo_fraction = 0.0
+        self.demo_data: ExpertData | None = None
+
+    def attach_demos(self, fraction: float, data: ExpertData | None = None) -> None:
+        self.demo_fraction, self.demo_data = fraction, data
+
+    def demo_count(self) -> int:
+        n_data = self.demo_data.size if self.demo_data is not None else 0
+        return self.count(True) + n_data
+
+    def sample(self, batch_size: int, env=None) -> ReplayBufferSamples:
+        n_demo = round(batch_size * self.demo_fraction) if self.demo_count() else 0
+        online = super().sample(batch_size - n_demo, env=env)
+        if n_demo == 0:
+            return online
+        demos = self.sample_demos(n_demo)
+        return ReplayBufferSamples(
+            *(torch.cat([a, b]) for a, b in zip(online[:5], demos[:5], strict=True))
+        )
+
+    def sample_demos(self, n: int) -> ReplayBufferSamples:
+        """``n`` transitions drawn uniformly from the online interventions and the dataset."""
+        n_online = self.count(True)
+        n_data = self.demo_data.size if self.demo_data is not None else 0
+        # numpy's global generator, as SB3's own sampling: set_random_seed seeds it
+        pick = np.random.randint(0, n_online + n_data, size=n)  # noqa: NPY002
+        k = int((pick < n_online).sum())
+        parts = []
+        if k:
+            size = self.filled()
+            flat = np.flatnonzero(self.interventions[:size].ravel())
+            rows = flat[np.random.randint(0, len(flat), size=k)] // self.n_envs  # noqa: NPY002
+            parts.append(self._get_samples(rows))
+        if n - k:
+            idx = pick[pick >= n_online] - n_online
+            parts.append(self._relabelled(self._expert_samples_from(idx)))
+        if len(parts) == 1:
+            return parts[0]
+        return ReplayBufferSamples(
+            *(torch.cat([a, b]) for a, b in zip(parts[0][:5], parts[1][:5], strict=True))
+        )
+
+    def _expert_samples_from(self, idx: np.ndarray) -> ReplayBufferSamples:
+        saved, self.expert = self.expert, self.demo_data
+        try:
+            return self._expert_samples(idx)
+        finally:
+            self.expert = saved
+
+
+class CathlogHilSAC(CathlogSAC):
+    """CathlogSAC that stores the overridden proposal and adds a Q-filtered BC step."""
+
+    hil: HilSettings
+
+    def _store_transition(self, replay_buffer, buffer_action, new_obs, reward, dones, infos):
+        settings = getattr(self, "hil", None)
+        if settings is not None and settings.override_reward is not None:
+            for i, info in enumerate(infos):
+                if info.get(K.INFO_IS_INTERVENTION) and K.INFO_POLICY_ACTION in info:
+                    # RLIF: the proposal the expert stopped ends the "episode" it would have
+                    # led to, with the penalty of a failure
+                    obs = np.asarray(self._last_obs)[i : i + 1]
+                    proposal = np.asarray(info[K.INFO_POLICY_ACTION], np.float32)[None]
+                    replay_buffer.add(
+                        obs,
+                        obs,
+                        np.clip(proposal, -1.0, 1.0),
+                        np.array([settings.override_reward], np.float32),
+                        np.array([True]),
+                        [{K.INFO_IS_INTERVENTION: False}],
+                    )
+        super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
+
+    def train(self, gradient_steps: int, batch_size: int = 64) -> None:
+        super().train(gradient_steps, batch_size)
+        settings = getattr(self, "hil", None)
+        if settings is None or settings.bc_weight <= 0:
+            return
+        buffer = self.replay_buffer
+        if not isinstance(buffer, HilReplayBuffer) or buffer.count(True) == 0:
+            return
+        q_filtered_bc_step(self, buffer.sample_demos(settings.bc_batch), settings.bc_weight)
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "hil"]
+
+
+def q_filtered_bc_step(model: Any, demos: ReplayBufferSamples, weight: float) -> float:
+    """One actor step on ``weight`` x mean(mask * |mu(s) - a_e|^2), mask = 1 where the critic
+    rates the expert's action at least as high as the actor's own; returns the loss."""
+    actor, critic = model.actor, model.critic
+    obs, act = demos.observations, demos.actions
+    mu = actor(obs, deterministic=True)
+    with torch.no_grad():
+        q_expert = torch.min(torch.cat(critic(obs, act), dim=1), dim=1).values
+        q_policy = torch.min(torch.cat(critic(obs, mu.detach()), dim=1), dim=1).values
+        mask = (q_expert >= q_policy).float()
+    loss = weight * (mask * ((mu - act) ** 2).sum(dim=1)).mean()
+    actor.optimizer.zero_grad()
+    loss.backward()
+    actor.optimizer.step()
+    return float(loss.detach())

@@ -1,0 +1,237 @@
+"""sac-hil: the selective expert, the second buffer, the labelled proposal, the BC term; the
+learner's per-episode probe and the shared learner's knobs."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+
+from cathlog import constants as K
+from cathlog.control.eil import WouldFail, info_junction
+from cathlog.control.policies import junction_margin, junctions_ahead
+from cathlog.errors import ConfigError
+from cathlog.train import train
+from cathlog.train.expert_data import ExpertData
+from cathlog.train.hil import CathlogHilSAC, HilReplayBuffer, HilSettings, q_filtered_bc_step
+from tests.train.conftest import tiny_config
+
+OBS = gym.spaces.Box(-10, 10, (12,), np.float32)
+ACT = gym.spaces.Box(-1, 1, (2,), np.float32)
+
+
+def _at_junction():
+    from cathlog.sim.env import BifurcationNavEnv
+    from tests.control.worlds import drive_to_zone
+    from tests.train.conftest import TINY_ENV
+
+    env = BifurcationNavEnv(TINY_ENV)
+    drive_to_zone(env, seed=0, stop_mm=5.0)
+    info = env._info({t: 0.0 for t in K.REWARD_TERMS}, failure="")
+    junction = info_junction(env, info)
+    assert junction is not None
+    return env, junction
+
+
+def test_the_selective_expert_stops_only_a_push_into_the_wrong_way():
+    env, junction = _at_junction()
+    sim = env.sim
+    gate = WouldFail(margin=0.05)
+    (b, enter), *_ = [
+        d
+        for d in junctions_ahead(env, sim.tip_vessel, sim.tip_arc, junction.arc_mm + 1e-6)
+        if abs(d[0] - junction.arc_mm) < 1e-6
+    ]
+
+    def margin_after(rotation: float) -> float:
+        _, tip = sim.preview_rotation(math.radians(rotation * env.config.max_rotation_deg))
+        return junction_margin(env, b, enter, tip)
+
+    rotations = np.linspace(-1, 1, 41)
+    margins = np.array([margin_after(r) for r in rotations])
+    good, bad = rotations[margins.argmax()], rotations[margins.argmin()]
+    assert margins.max() >= 0.05 > margins.min()
+    before = (sim.state.depth, sim.state.tip_angle, sim.state.base_angle)
+    # a full push crosses the junction: the way it takes decides
+    assert gate(env, junction, np.array([1.0, good]))
+    assert not gate(env, junction, np.array([1.0, bad]))
+    # a small push stops short of the branch point: the policy may still set the bend
+    assert gate(env, junction, np.array([0.05, bad]))
+    assert gate(env, junction, np.array([-1.0, bad]))  # pulling back never crosses
+    assert (sim.state.depth, sim.state.tip_angle, sim.state.base_angle) == before
+
+
+def _hil_buffer(n: int = 40) -> HilReplayBuffer:
+    buf = HilReplayBuffer(100, OBS, ACT, device="cpu")
+    for i in range(n):
+        buf.add(
+            np.full((1, 12), 5.0 if i % 4 == 0 else 0.0, np.float32),
+            np.zeros((1, 12), np.float32),
+            np.zeros((1, 2), np.float32),
+            np.array([float(i)]),
+            np.array([False]),
+            [{K.INFO_IS_INTERVENTION: i % 4 == 0}],
+        )
+    return buf
+
+
+def test_half_of_each_batch_from_the_interventions_and_none_before_there_are_any():
+    empty = HilReplayBuffer(100, OBS, ACT, device="cpu")
+    empty.attach_demos(0.5)
+    for _ in range(3):
+        empty.add(
+            np.zeros((1, 12), np.float32),
+            np.zeros((1, 12), np.float32),
+            np.zeros((1, 2), np.float32),
+            np.zeros(1),
+            np.array([False]),
+            [{K.INFO_IS_INTERVENTION: False}],
+        )
+    assert empty.sample(16).observations.shape == (16, 12)  # all online, no demo yet
+    buf = _hil_buffer()
+    buf.attach_demos(0.5)
+    batch = buf.sample(64)
+    demo = (batch.observations == 5.0).all(dim=1)
+    # 32 drawn from the interventions, plus the online half's own (1 in 4)
+    assert demo[32:].all() and 32 + 2 <= int(demo.sum()) <= 32 + 20
+    n = 30
+    data = ExpertData(
+        observations=np.full((n, 12), 7.0, np.float32),
+        actions=np.full((n, 2), 0.5, np.float32),
+        rewards=np.full(n, 99.0, np.float32),
+        next_observations=np.zeros((n, 12), np.float32),
+        dones=np.zeros(n, np.float32),
+        is_intervention=np.zeros(n, bool),
+        episodes=3,
+    )
+    buf.attach_demos(0.5, data)
+    demos = buf.sample_demos(400)
+    from_data = (demos.observations == 7.0).all(dim=1)
+    from_online = (demos.observations == 5.0).all(dim=1)
+    assert bool((from_data | from_online).all())
+    # uniform over the union: 10 interventions against 30 dataset transitions
+    assert 0.6 < float(from_data.float().mean()) < 0.9
+    assert torch.all(demos.rewards[from_data] == 99.0)
+
+
+class _Env(gym.Env):
+    observation_space, action_space = OBS, ACT
+
+    def reset(self, seed=None, options=None):
+        return np.zeros(12, np.float32), {}
+
+    def step(self, action):
+        return np.zeros(12, np.float32), 0.0, False, False, {}
+
+
+def _model() -> CathlogHilSAC:
+    model = CathlogHilSAC(
+        "MlpPolicy", _Env(), policy_kwargs={"net_arch": [8]}, replay_buffer_class=HilReplayBuffer
+    )
+    model.hil = HilSettings(override_reward=-150.0, bc_weight=1.0)
+    return model
+
+
+def test_an_overridden_proposal_is_stored_as_a_failure_beside_the_expert_step():
+    model = _model()
+    model._last_obs = np.full((1, 12), 2.0, np.float32)
+    proposal = np.array([0.9, -0.9], np.float32)
+    executed = np.array([0.1, 0.4], np.float32)
+    info = {
+        K.INFO_EXECUTED_ACTION: executed,
+        K.INFO_IS_INTERVENTION: True,
+        K.INFO_POLICY_ACTION: proposal,
+    }
+    buf = model.replay_buffer
+    model._store_transition(
+        buf, proposal[None], np.zeros((1, 12)), np.array([3.0]), np.array([False]), [info]
+    )
+    assert buf.pos == 2
+    # first the stopped proposal: a terminal failure, not an intervention
+    np.testing.assert_array_equal(buf.actions[0, 0], proposal)
+    assert buf.rewards[0, 0] == -150.0 and buf.dones[0, 0] == 1.0 and not buf.interventions[0, 0]
+    np.testing.assert_array_equal(buf.observations[0, 0], np.full(12, 2.0))
+    # then what the expert executed, with the env's reward
+    np.testing.assert_array_equal(buf.actions[1, 0], executed)
+    assert buf.rewards[1, 0] == 3.0 and buf.dones[1, 0] == 0.0 and buf.interventions[1, 0]
+    # a policy step stores one transition
+    policy = {K.INFO_IS_INTERVENTION: False, K.INFO_POLICY_ACTION: proposal}
+    model._store_transition(
+        buf, proposal[None], np.zeros((1, 12)), np.zeros(1), np.array([False]), [policy]
+    )
+    assert buf.pos == 3
+
+
+def test_the_q_filtered_bc_step_moves_the_actor_towards_the_expert_where_q_agrees():
+    torch.manual_seed(0)
+    model = _model()
+    buf = _hil_buffer()
+    demos = buf.sample_demos(64)
+    target = torch.full((64, 2), 0.8)
+    demos = demos._replace(actions=target)
+
+    def gap() -> float:
+        with torch.no_grad():
+            mu = model.actor(demos.observations, deterministic=True)
+        return float(((mu - target) ** 2).sum())
+
+    before = gap()
+    # a critic that rates the expert's action highest lets every sample through
+    for p in model.critic.parameters():
+        p.requires_grad_(False)
+    model.critic.forward = lambda obs, act: (-((act - 0.8) ** 2).sum(1, keepdim=True),) * 2
+    for _ in range(300):
+        q_filtered_bc_step(model, demos, 1.0)
+    assert gap() < 0.5 * before
+    # a critic that rates the actor's own action higher filters every sample out
+    model.critic.forward = lambda obs, act: (-((act + 5.0) ** 2).sum(1, keepdim=True),) * 2
+    assert q_filtered_bc_step(model, demos, 1.0) == 0.0
+
+
+def test_sac_hil_trains_with_a_selective_expert_and_logs_the_learner(tmp_path):
+    config = tiny_config(tmp_path, "sac-hil", expert_data="", episodes=6)
+    result = train(config)
+    log = pd.read_csv(result.out / "episodes.csv")
+    assert log["interventions"][:2].sum() == 0  # none before correction_start
+    assert {"q_start", "q_mean", "mc_return", "ent_coef", "critic_loss"} <= set(log.columns)
+    assert log["ent_coef"].between(0, 1.01).all()
+    first = log.iloc[0]
+    assert np.isfinite(first["q_start"]) and np.isfinite(first["mc_return"])
+    # the discounted return of a policy episode is the rewards' discounted sum
+    assert first["mc_return"] <= 0 or first["success"]
+
+
+def test_the_shared_learner_knobs_reach_sb3_and_bad_values_name_the_field(tmp_path):
+    from cathlog.train.run import build_model
+    from cathlog.train.schedule import TrainClock
+
+    config = tiny_config(tmp_path, "sac", time_limit_bootstrap=False, reward_scale=0.1)
+    from cathlog.train.envs import make_train_env
+
+    env = make_train_env(config)
+    model = build_model(config, env, None, TrainClock())
+    assert model.replay_buffer.handle_timeout_termination is False
+    assert model.replay_buffer.reward_scale == 0.1
+    for _ in range(3):
+        model.replay_buffer.add(
+            np.zeros((1, 12), np.float32),
+            np.zeros((1, 12), np.float32),
+            np.zeros((1, 2), np.float32),
+            np.array([10.0]),
+            np.array([True]),
+            [{"TimeLimit.truncated": True}],
+        )
+    batch = model.replay_buffer.sample(8)
+    assert torch.allclose(batch.rewards, torch.full_like(batch.rewards, 1.0))
+    assert torch.all(batch.dones == 1.0)  # the time limit ends the episode for the critic
+    env.close()
+    with pytest.raises(ConfigError, match="hil_demo_fraction"):
+        tiny_config(tmp_path, "sac-hil", hil_demo_fraction=1.0)
+    with pytest.raises(ConfigError, match="hil_demo_source"):
+        tiny_config(tmp_path, "sac-hil", hil_demo_source="everything")
+    with pytest.raises(ConfigError, match="expert dataset"):
+        tiny_config(tmp_path, "sac-hil", expert_data="", hil_demo_source="interventions+data")
