@@ -92,6 +92,10 @@ class TrainConfig:
     gamma: float = 0.99
     tau: float = 0.005
     td3_noise_std: float = 0.1  # TD3's Gaussian action noise (SB3's default is none)
+    # SAC's entropy coefficient alpha at the start, then tuned to SB3's target entropy (-2):
+    # SB3's default is 1.0, made for runs of 10^6 steps; its log moves about 3e-4 per gradient
+    # step, so in a 300-episode run (~5,000 steps) it stays above ~0.2 (docs/learning.md)
+    ent_coef_init: float = 1.0
     # every learner's rewards are multiplied by this when a batch is drawn (after the hybrid
     # relabelling); 1 = the paper's reward as it is (docs/learning.md)
     reward_scale: float = 1.0
@@ -169,6 +173,7 @@ class TrainConfig:
             )
         positive = (
             "learning_rate",
+            "ent_coef_init",
             "batch_size",
             "buffer_size",
             "gradient_steps",

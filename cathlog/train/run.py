@@ -167,6 +167,8 @@ def build_model(config: TrainConfig, env, expert: ExpertData | None, clock: Trai
         "device": "cpu",
         "verbose": 0,
     }
+    if spec.learner == "sac":
+        kwargs["ent_coef"] = f"auto_{config.ent_coef_init:g}"
     if spec.learner == "td3" and config.td3_noise_std > 0:
         kwargs["action_noise"] = NormalActionNoise(np.zeros(2), np.full(2, config.td3_noise_std))
     model_class = CathlogHilSAC if spec.hil else LEARNER_CLASSES[spec.learner]

@@ -209,13 +209,16 @@ def test_the_shared_learner_knobs_reach_sb3_and_bad_values_name_the_field(tmp_pa
     from cathlog.train.run import build_model
     from cathlog.train.schedule import TrainClock
 
-    config = tiny_config(tmp_path, "sac", time_limit_bootstrap=False, reward_scale=0.1)
+    config = tiny_config(
+        tmp_path, "sac", time_limit_bootstrap=False, reward_scale=0.1, ent_coef_init=0.05
+    )
     from cathlog.train.envs import make_train_env
 
     env = make_train_env(config)
     model = build_model(config, env, None, TrainClock())
     assert model.replay_buffer.handle_timeout_termination is False
     assert model.replay_buffer.reward_scale == 0.1
+    assert math.isclose(float(model.log_ent_coef.exp()), 0.05, rel_tol=1e-6)
     for _ in range(3):
         model.replay_buffer.add(
             np.zeros((1, 12), np.float32),
@@ -229,6 +232,8 @@ def test_the_shared_learner_knobs_reach_sb3_and_bad_values_name_the_field(tmp_pa
     assert torch.allclose(batch.rewards, torch.full_like(batch.rewards, 1.0))
     assert torch.all(batch.dones == 1.0)  # the time limit ends the episode for the critic
     env.close()
+    with pytest.raises(ConfigError, match="ent_coef_init"):
+        tiny_config(tmp_path, "sac", ent_coef_init=0.0)
     with pytest.raises(ConfigError, match="hil_demo_fraction"):
         tiny_config(tmp_path, "sac-hil", hil_demo_fraction=1.0)
     with pytest.raises(ConfigError, match="hil_demo_source"):
