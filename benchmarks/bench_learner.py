@@ -119,7 +119,7 @@ def diagnose(run: Path, block: int) -> None:
             return f"{np.mean(vals):5.1f}" if vals else "    -"
 
         by = [c.get("source", "") for c in crossings]
-        n_pol = sum(1 for b in by if b != "fuzzy")
+        n_pol = sum(1 for b in by if b == "policy")
         st = steps[steps["episode"].isin(ids) & (steps["source"] == "policy")]
         pull = st[st["action.translation"] < 0]
         pull_pct = len(pull) / max(1, len(st))
@@ -136,6 +136,36 @@ def diagnose(run: Path, block: int) -> None:
             f" {r_pull:7.2f} {offroute:5d}    | {q0:7.1f} {mc:6.1f} {ent:8.3f} {crit:11.1f}"
             f" {ep['interventions'].mean():6.2f}"
         )
+
+
+def junctions(run: Path, block: int) -> None:
+    """Per block and junction: the crossings by the vessel entered (the route's daughter
+    first), the mean |e_rot| of each, and who crossed (policy / expert)."""
+    config = load_train_config(run / "train-config.json")
+    route = load_phantom(config.env.phantom).route()
+    summaries = read_episodes(run / "train.mcap")
+    print("per junction: entered n (|e_rot| deg), route's daughter marked *; policy/expert")
+    n = int(summaries["episode"].max()) + 1
+    for lo in range(0, n, block):
+        part = summaries[summaries["episode"].between(lo, lo + block - 1)]
+        cs = [c for errs in part["bifurcation_errors"] for c in (errs or [])]
+        by: dict[str, list[dict]] = {}
+        for c in cs:
+            by.setdefault(c["bifurcation"], []).append(c)
+        cells = []
+        for key in sorted(by, key=lambda k: (route.index(k.split("@")[0]), k)):
+            group = by[key]
+            entered: dict[str, list[float]] = {}
+            for c in group:
+                entered.setdefault(c["entered"] or "-", []).append(abs(c["e_rot_deg"]))
+            daughter = group[0]["daughter"]
+            text = ", ".join(
+                f"{'*' if v == daughter else ''}{v} {len(e)} ({np.mean(e):.0f})"
+                for v, e in sorted(entered.items(), key=lambda kv: kv[0] != daughter)
+            )
+            pol = sum(1 for c in group if c.get("source") == "policy")
+            cells.append(f"{key}: {text}; {pol}/{len(group) - pol}")
+        print(f"  {lo:4d}-{lo + block - 1:<4d} " + " | ".join(cells))
 
 
 def table(runs: list[Path]) -> None:
@@ -199,6 +229,7 @@ def main() -> None:
     if args.cmd == "diagnose":
         for run in runs:
             diagnose(run, args.block)
+            junctions(run, args.block)
     else:
         table(runs)
 

@@ -40,6 +40,7 @@ DETECTORS = ("info", "zone")  # ExpertInTheLoop's junction detection: env info /
 FRAME_CHOICES = ("training", "raw", "jpeg", "png", "video", "none")
 CROSSING_CHOICES = ("designated", "last_state", "off")  # MeasureCrossings' compare_at, or none
 DEMO_SOURCES = ("interventions", "interventions+data")  # sac-hil's second buffer
+HIL_EXPERTS = ("heuristic", "fuzzy")  # sac-hil's selective expert
 
 
 def frame_config(frames: str, every: int):
@@ -135,6 +136,10 @@ class TrainConfig:
     # the episode from which the selective expert watches (correction_start is the paper's
     # 50 for the EIL variants): it steps in only where the policy would fail, so from the start
     hil_start: int = 0
+    # who takes over: "heuristic" (privileged, one step in the policy's own action space: the
+    # policy can reproduce it) or "fuzzy" (the paper's oracle and fuzzy pose correction, one
+    # net action for many moves, at junctions only)
+    hil_expert: str = "heuristic"
     # the expert takes a junction only when the proposal would cross it into another way than
     # the route's, or win it by less than this margin (cosine units; junction noise std 0.03)
     hil_gate_margin: float = 0.05
@@ -233,6 +238,11 @@ class TrainConfig:
             raise ConfigError(
                 f"{_flag('hil_demo_source')} must be one of {', '.join(DEMO_SOURCES)}, "
                 f"got {self.hil_demo_source!r}"
+            )
+        if self.hil_expert not in HIL_EXPERTS:
+            raise ConfigError(
+                f"{_flag('hil_expert')} must be one of {', '.join(HIL_EXPERTS)}, "
+                f"got {self.hil_expert!r}"
             )
         if spec.hil and "data" in self.hil_demo_source and not self.expert_data:
             raise ConfigError(

@@ -172,11 +172,16 @@ def make_expert_in_the_loop(
     )
 
 
+def takes_single_steps(config: Any) -> bool:
+    """sac-hil with the heuristic expert: takeovers of single steps, no fuzzy loop."""
+    return bool(config.spec.hil and config.hil_expert == "heuristic")
+
+
 def loop_config_sections(config: Any) -> dict[str, Any]:
     """The EIL variants' expert-loop sections for the recording: what
     :func:`make_expert_in_the_loop` builds (its defaults), so ``cathlog replay`` rebuilds the
     same correction loop from a training run."""
-    if not config.spec.expert_in_loop:
+    if not config.spec.expert_in_loop or takes_single_steps(config):
         return {}
     return eil_sections(EILConfig(), CorrectionLoop())
 
@@ -201,7 +206,12 @@ def make_train_env(
     """
     clock = clock or TrainClock()
     env: gym.Env = BifurcationNavEnv(env_config or config.env)
-    if config.spec.expert_in_loop if expert is None else expert:
+    with_expert = config.spec.expert_in_loop if expert is None else expert
+    if with_expert and takes_single_steps(config):
+        from cathlog.train.hil import SelectiveTakeover
+
+        env = SelectiveTakeover(env, clock, config.hil_start, config.hil_gate_margin)
+    elif with_expert:
         gate = FromEpisode(
             make_detector(config),
             clock,

@@ -26,9 +26,11 @@ Everything here subclasses SB3 at its hooks (``_store_transition``, ``train``, t
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import torch
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
@@ -158,3 +160,85 @@ def q_filtered_bc_step(model: Any, demos: ReplayBufferSamples, weight: float) ->
     loss.backward()
     actor.optimizer.step()
     return float(loss.detach())
+
+
+# --- the selective expert that takes single steps -------------------------------------------
+
+
+def proposal_fails(base, action: np.ndarray, margin: float = 0.05) -> str:
+    """Why the policy's proposed step would fail ("" when it would not), judged with the
+    simulator's own noise-free rules (the expert is privileged, as the scripted oracle):
+
+    * ``"junction"``: after the rotation (through the backlash), the push carries the tip
+      across a junction where the route's way does not win by ``margin``
+      (:func:`~cathlog.control.policies.junction_margin`; every junction the push reaches);
+    * ``"overshoot"``: in the target vessel, the push carries the tip past the target's
+      tolerance window;
+    * ``"deeper"``: it pushes on in a vessel off the route, or past the point where the
+      route leaves the tip's vessel (the way back only gets longer).
+    """
+    from cathlog.control.policies import junction_margin, junctions_ahead, route_exit_mm
+
+    sim, c, phantom = base.sim, base.config, base.phantom
+    a = np.clip(np.asarray(action, dtype=float).reshape(-1), -1.0, 1.0)
+    push = float(a[0]) * c.max_translation_mm * sim.config.slip_factor
+    vessel, arc = sim.tip_vessel, sim.tip_arc
+    if push <= 0.0:
+        return ""
+    if vessel not in phantom.route():
+        return "deeper"
+    exit_arc = route_exit_mm(base)
+    if exit_arc is not None and arc > exit_arc:
+        return "deeper"
+    _, tip = sim.preview_rotation(math.radians(float(a[1]) * c.max_rotation_deg))
+    for b, enter in junctions_ahead(base, vessel, arc, arc + push):
+        if junction_margin(base, b, enter, tip) < margin:
+            return "junction"
+    target = phantom.target
+    if vessel == target.vessel and arc + push > target.arc_mm + target.tolerance_mm:
+        return "overshoot"
+    return ""
+
+
+class SelectiveTakeover(gym.Wrapper):
+    """A selective expert acting in the policy's own action space (HG-DAgger, HIL-SERL's
+    teleoperated interventions): from episode ``start`` (read from the shared clock), a
+    proposed step that :func:`proposal_fails` is replaced by the step of ``expert`` (default
+    :class:`~cathlog.control.policies.HeuristicPolicy`, privileged, 100 % on the built-in
+    phantoms); every other step is the policy's.
+
+    Unlike the paper's fuzzy correction (many moves summarised as one net action, which the
+    policy cannot reproduce in one step: the tip follows a rotation only partly, through the
+    backlash), the expert's step is an action the policy can take itself, so the intervention
+    transitions are the policy's own kind and behaviour cloning on them is consistent.
+
+    The info of a step carries ``is_intervention``, ``policy_action`` (the proposal),
+    ``source`` ("expert" or "policy") and, when it intervened, ``takeover`` (why).
+    """
+
+    def __init__(
+        self, env: gym.Env, clock: Any, start: int = 0, margin: float = 0.05, expert: Any = None
+    ):
+        super().__init__(env)
+        from cathlog.control.policies import HeuristicPolicy
+
+        self.clock, self.start, self.margin = clock, start, margin
+        self.expert = expert or HeuristicPolicy(env)
+
+    def reset(self, **kwargs):
+        self.expert.reset()
+        return self.env.reset(**kwargs)
+
+    def step(self, action):
+        proposal = np.asarray(action, dtype=np.float32).copy()
+        why = ""
+        if self.clock.episode >= self.start:
+            why = proposal_fails(self.env.unwrapped, proposal, self.margin)
+        executed = self.expert.act(None) if why else proposal
+        obs, reward, terminated, truncated, info = self.env.step(executed)
+        info[K.INFO_IS_INTERVENTION] = bool(why)
+        info[K.INFO_POLICY_ACTION] = proposal
+        info[K.INFO_SOURCE] = K.SOURCE_EXPERT if why else K.SOURCE_POLICY
+        if why:
+            info["takeover"] = why
+        return obs, reward, terminated, truncated, info

@@ -240,3 +240,34 @@ def test_the_shared_learner_knobs_reach_sb3_and_bad_values_name_the_field(tmp_pa
         tiny_config(tmp_path, "sac-hil", hil_demo_source="everything")
     with pytest.raises(ConfigError, match="expert dataset"):
         tiny_config(tmp_path, "sac-hil", expert_data="", hil_demo_source="interventions+data")
+
+
+def test_the_single_step_expert_takes_over_only_a_failing_proposal():
+    """proposal_fails: a push through the junction the wrong way, past the target or deeper
+    into a wrong vessel; SelectiveTakeover then executes the heuristic's step instead."""
+    from cathlog.train.hil import SelectiveTakeover, proposal_fails
+    from cathlog.train.schedule import TrainClock
+
+    env, junction = _at_junction()
+    sim = env.sim
+    margins = {}
+    for r in np.linspace(-1, 1, 41):
+        margins[r] = proposal_fails(env, np.array([1.0, r]))
+    assert "junction" in margins.values() and "" in margins.values()
+    bad = next(r for r, why in margins.items() if why == "junction")
+    assert proposal_fails(env, np.array([0.05, bad])) == ""  # stops short of the branch point
+    assert proposal_fails(env, np.array([-1.0, bad])) == ""  # pulling back never fails
+    clock = TrainClock(episode=0)
+    wrapped = SelectiveTakeover(env, clock, start=1)
+    _, _, _, _, info = wrapped.step(np.array([0.0, 0.0]))
+    assert not info[K.INFO_IS_INTERVENTION]  # before ``start``: the policy's step
+    clock.episode = 1
+    state = (sim.state.depth, sim.state.tip_angle)
+    _, _, _, _, info = wrapped.step(np.array([1.0, bad], np.float32))
+    assert info[K.INFO_IS_INTERVENTION] and info[K.INFO_SOURCE] == K.SOURCE_EXPERT
+    assert info["takeover"] == "junction"
+    np.testing.assert_allclose(info[K.INFO_POLICY_ACTION], [1.0, bad], rtol=1e-6)
+    assert not np.allclose(info[K.INFO_EXECUTED_ACTION], [1.0, bad])
+    assert (sim.state.depth, sim.state.tip_angle) != state
+    # wherever the tip went, the route's way was taken or the junction is still ahead
+    assert sim.tip_vessel in env.phantom.route()
