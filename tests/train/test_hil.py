@@ -248,7 +248,7 @@ def test_the_single_step_expert_takes_over_only_a_failing_proposal():
     from cathlog.train.hil import SelectiveTakeover, proposal_fails
     from cathlog.train.schedule import TrainClock
 
-    env, junction = _at_junction()
+    env, _ = _at_junction()
     sim = env.sim
     margins = {}
     for r in np.linspace(-1, 1, 41):
