@@ -22,7 +22,15 @@ from cathlog.analysis.metrics import METRICS, MetricsConfig, metrics_table
 from cathlog.analysis.runs import Run
 
 # display order: the paper's five (and the pretrained variant), then anything else by name
-ALGORITHM_ORDER = ("td3", "sac", "sac-gail", "sac-eil", "sac-eil-gail", "sac-eil-gail-pre")
+ALGORITHM_ORDER = (
+    "td3",
+    "sac",
+    "sac-gail",
+    "sac-eil",
+    "sac-eil-gail",
+    "sac-eil-gail-pre",
+    "sac-hil",
+)
 PROPOSED = "sac-eil-gail"
 SECTION_LEARNING = "learning"
 SECTION_EVAL = "eval"

@@ -271,3 +271,34 @@ def test_the_single_step_expert_takes_over_only_a_failing_proposal():
     assert (sim.state.depth, sim.state.tip_angle) != state
     # wherever the tip went, the route's way was taken or the junction is still ahead
     assert sim.tip_vessel in env.phantom.route()
+
+
+def test_pushing_past_the_target_or_deeper_off_the_route_fails():
+    from cathlog.control.policies import HeuristicPolicy
+    from cathlog.sim.env import BifurcationNavEnv
+    from cathlog.train.hil import proposal_fails
+    from tests.train.conftest import TINY_ENV
+
+    env = BifurcationNavEnv(TINY_ENV)
+    env.reset(seed=1)
+    heuristic = HeuristicPolicy(env)
+    target = env.phantom.target
+    while env.sim.tip_vessel != target.vessel:
+        _, _, terminated, truncated, _ = env.step(heuristic.act(None))
+        assert not (terminated or truncated)
+    slip = env.sim.config.slip_factor
+    full = env.config.max_translation_mm * slip
+    # push on (no junction in the target vessel) until the target is ~6 mm ahead
+    while target.arc_mm - env.sim.tip_arc > 8.0:
+        step = min(1.0, (target.arc_mm - env.sim.tip_arc - 6.0) / full)
+        env.step(np.array([step, 0.0]))
+    to_go = target.arc_mm - env.sim.tip_arc
+    assert 0 < to_go and to_go + target.tolerance_mm < full
+    assert proposal_fails(env, np.array([1.0, 0.0])) == "overshoot"
+    exact = to_go / full
+    assert proposal_fails(env, np.array([min(exact, 1.0), 0.0])) == ""
+    # off the route: any push deeper fails, pulling back does not
+    env.reset(seed=1)
+    env.sim.state.segments[-1].vessel = "iliac_l"
+    assert proposal_fails(env, np.array([0.5, 0.0])) == "deeper"
+    assert proposal_fails(env, np.array([-0.5, 0.0])) == ""
