@@ -22,6 +22,9 @@ them if ``cathlog eval`` ran), or a folder above several (every run folder under
   the episode earned (``mc_return``), SAC's entropy coefficient at the block's end, the critic
   loss, the interventions per episode.
 
+``plot RUN ... --out FILE.png`` draws, per run, the rolling 20-episode training success, the
+interventions per episode (rolling 20) and SAC's entropy coefficient against the episode.
+
 ``table`` prints one row per run for the ablation table of ``docs/learning.md``: variant (the
 TrainConfig fields that differ from the defaults), seed, training success, last 50, episodes
 to convergence (``>N``: censored), interventions per episode over the last 50, and the final
@@ -214,6 +217,37 @@ def table(runs: list[Path]) -> None:
         )
 
 
+def plot(runs: list[Path], out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4))
+    for run in runs:
+        config = load_train_config(run / "train-config.json")
+        ep = pd.read_csv(run / "episodes.csv")
+        label = f"{variant(config)} s{config.seed}"
+        axes[0].plot(ep["episode"], ep["success"].astype(float).rolling(20).mean(), label=label)
+        axes[1].plot(ep["episode"], ep["interventions"].rolling(20).mean(), label=label)
+        if "ent_coef" in ep:
+            axes[2].plot(ep["episode"], ep["ent_coef"], label=label)
+    for ax, title in zip(
+        axes,
+        ("training success (rolling 20)", "interventions / episode (rolling 20)", "SAC alpha"),
+        strict=True,
+    ):
+        ax.set_title(title)
+        ax.set_xlabel("episode")
+        ax.grid(alpha=0.3)
+    axes[0].axhline(0.9, color="k", lw=0.8, ls="--")
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=90)
+    print(f"wrote {out}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -222,6 +256,9 @@ def main() -> None:
     d.add_argument("--block", type=int, default=50)
     t = sub.add_parser("table")
     t.add_argument("runs", nargs="+")
+    p = sub.add_parser("plot")
+    p.add_argument("runs", nargs="+")
+    p.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
     runs = run_folders(args.runs)
     if not runs:
@@ -230,6 +267,8 @@ def main() -> None:
         for run in runs:
             diagnose(run, args.block)
             junctions(run, args.block)
+    elif args.cmd == "plot":
+        plot(runs, args.out)
     else:
         table(runs)
 
