@@ -25,6 +25,11 @@ them if ``cathlog eval`` ran), or a folder above several (every run folder under
 ``plot RUN ... --out FILE.png`` draws, per run, the rolling 20-episode training success, the
 interventions per episode (rolling 20) and SAC's entropy coefficient against the episode.
 
+``mirror [--phantom renal] [--ahead-mm 8]`` prints what the observation says of the bend's
+orientation: with the tip ``--ahead-mm`` before the first junction (ground truth, a small camera),
+for theta in -180..160 deg the observed bend offset D and heading, and the route's margin at the
+junction (> 0: the tip enters the route's daughter).
+
 ``table`` prints one row per run for the ablation table of ``docs/learning.md``: variant (the
 TrainConfig fields that differ from the defaults), seed, training success, last 50, episodes
 to convergence (``>N``: censored), interventions per episode over the last 50, and the final
@@ -248,6 +253,41 @@ def plot(runs: list[Path], out: Path) -> None:
     print(f"wrote {out}")
 
 
+def mirror(phantom: str, ahead_mm: float) -> None:
+    import math
+
+    from cathlog.control.policies import junction_margin, junctions_ahead
+    from cathlog.sim.camera import CameraConfig
+    from cathlog.sim.env import BifurcationNavEnv, EnvConfig
+
+    env = BifurcationNavEnv(
+        EnvConfig(
+            phantom=phantom,
+            obs_mode="privileged",
+            camera=CameraConfig(width_px=192, height_px=144),
+        )
+    )
+    env.reset(seed=0)
+    while env.next_branch_mm() > ahead_mm:
+        step = min(1.0, (env.next_branch_mm() - ahead_mm + 0.5) / 13.5)
+        env.step(np.array([max(step, 0.05), 0.0]))
+    sim = env.sim
+    b, enter = junctions_ahead(env, sim.tip_vessel, sim.tip_arc, sim.tip_arc + 20)[0]
+    print(
+        f"{phantom}: junction {sim.tip_vessel}@{b:.2f}mm -> {enter},"
+        f" tip {b - sim.tip_arc:.1f} mm before"
+    )
+    print("theta_deg  D      heading            margin")
+    for deg in range(-180, 180, 20):
+        theta = math.radians(deg)
+        sim.state.tip_angle = theta
+        sim._pose = None
+        obs = env.observe(env.true_pose())
+        margin = junction_margin(env, b, enter, theta)
+        print(f"{deg:5d}  {obs[4]:6.2f}  ({obs[2]:5.2f}, {obs[3]:5.2f})  {margin:6.2f}")
+    env.close()
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -256,10 +296,16 @@ def main() -> None:
     d.add_argument("--block", type=int, default=50)
     t = sub.add_parser("table")
     t.add_argument("runs", nargs="+")
+    m = sub.add_parser("mirror")
+    m.add_argument("--phantom", default="renal")
+    m.add_argument("--ahead-mm", type=float, default=8.0)
     p = sub.add_parser("plot")
     p.add_argument("runs", nargs="+")
     p.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
+    if args.cmd == "mirror":
+        mirror(args.phantom, args.ahead_mm)
+        return
     runs = run_folders(args.runs)
     if not runs:
         sys.exit("no run folder (episodes.csv) under the given paths")
