@@ -100,6 +100,12 @@ class TrainConfig:
     # every learner's rewards are multiplied by this when a batch is drawn (after the hybrid
     # relabelling); 1 = the paper's reward as it is (docs/learning.md)
     reward_scale: float = 1.0
+    # the policy and critics see the last N observations (gymnasium's FrameStackObservation,
+    # flattened); 1 = the env's observation. The bend offset D and the heading are even in the
+    # bend's orientation, so one observation cannot say which way to rotate; two can (the
+    # previous D beside the previous rotation). Not with GAIL or the warm start: the expert
+    # dataset holds single observations
+    obs_history: int = 1
     # the 20-step limit: True = a time-limit truncation that bootstraps (SB3's default,
     # handle_timeout_termination); False = the episode ends there, as the paper's robot sees
     # it (its step fraction is in the observation, so either is Markov)
@@ -179,6 +185,7 @@ class TrainConfig:
         positive = (
             "learning_rate",
             "ent_coef_init",
+            "obs_history",
             "batch_size",
             "buffer_size",
             "gradient_steps",
@@ -238,6 +245,13 @@ class TrainConfig:
             raise ConfigError(
                 f"{_flag('hil_demo_source')} must be one of {', '.join(DEMO_SOURCES)}, "
                 f"got {self.hil_demo_source!r}"
+            )
+        if self.obs_history > 1 and (
+            spec.needs_expert_data or (spec.hil and "data" in self.hil_demo_source)
+        ):
+            raise ConfigError(
+                f"{_flag('obs_history')} > 1 cannot be used with --algo {self.algo}: its expert "
+                "dataset holds single observations; use obs_history=1"
             )
         if self.hil_expert not in HIL_EXPERTS:
             raise ConfigError(

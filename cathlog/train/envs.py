@@ -231,8 +231,14 @@ def make_train_env(
             env = MeasureCrossings(env, CrossingConfig(compare_at=config.bifurcation_error))
         every = config.frame_every if frame_every is None else frame_every
         env = RecordEpisodes(env, recorder, frame_every=every)
-    return TrainEpisodes(
+    env = TrainEpisodes(
         env,
         seed_of or config.episode_seed,
         limit=config.episodes if limit is None and seed_of is None else limit,
     )
+    if getattr(config, "obs_history", 1) > 1:
+        # outside the recorder: recordings keep the env's own 12-field observations
+        from gymnasium.wrappers import FlattenObservation, FrameStackObservation
+
+        env = FlattenObservation(FrameStackObservation(env, config.obs_history))
+    return env

@@ -302,3 +302,22 @@ def test_pushing_past_the_target_or_deeper_off_the_route_fails():
     env.sim.state.segments[-1].vessel = "iliac_l"
     assert proposal_fails(env, np.array([0.5, 0.0])) == "deeper"
     assert proposal_fails(env, np.array([-0.5, 0.0])) == ""
+
+
+def test_obs_history_stacks_observations_for_training_and_evaluation(tmp_path):
+    from cathlog.train import EvalConfig, evaluate
+
+    config = tiny_config(tmp_path, "sac-hil", obs_history=2, episodes=3, checkpoint_every=0)
+    result = train(config)
+    from cathlog.train.checkpoint import load_checkpoint
+
+    model = load_checkpoint(result.out / "checkpoints" / "final.zip").model
+    assert model.observation_space.shape == (24,)
+    from cathlog.record.reader import read_steps
+
+    steps = read_steps(result.out / "train.mcap")
+    assert len(steps.filter(like="observation.").columns) == 12  # recorded as the env's
+    e = evaluate(EvalConfig(checkpoint=str(result.out), episodes=2, progress=False))
+    assert e.episodes == 2
+    with pytest.raises(ConfigError, match="obs_history"):
+        tiny_config(tmp_path, "sac-gail", obs_history=2)
