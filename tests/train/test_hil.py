@@ -305,7 +305,8 @@ def test_pushing_past_the_target_or_deeper_off_the_route_fails():
 
 
 def test_obs_history_stacks_observations_for_training_and_evaluation(tmp_path):
-    from cathlog.train import EvalConfig, evaluate
+    from cathlog.train.config import EvalConfig
+    from cathlog.train.evaluate import evaluate
 
     config = tiny_config(tmp_path, "sac-hil", obs_history=2, episodes=3, checkpoint_every=0)
     result = train(config)
