@@ -39,6 +39,9 @@ class AlgorithmSpec:
     # a selective expert, the overridden proposals labelled, intervention batches and a
     # Q-filtered BC term (cathlog.train.hil; TrainConfig's hil_* fields)
     hil: bool = False
+    # observations the learner sees at once (TrainConfig.obs_history's default): sac-hil
+    # stacks the previous one, since one cannot tell which way to rotate (docs/learning.md)
+    obs_history: int = 1
     paper_name: str = ""  # the name in the paper's Table I
 
     @property
@@ -61,7 +64,7 @@ ALGORITHMS: dict[str, AlgorithmSpec] = {
         AlgorithmSpec("sac-eil", "sac", eil=True, paper_name="SAC-EIL"),
         AlgorithmSpec("sac-eil-gail", "sac", gail=True, eil=True, paper_name="SAC-EIL-GAIL"),
         AlgorithmSpec("sac-eil-gail-pre", "sac", gail=True, eil=True, pretrain=True),
-        AlgorithmSpec("sac-hil", "sac", hil=True),
+        AlgorithmSpec("sac-hil", "sac", hil=True, obs_history=2),
     )
 }
 # the paper's five, in the order of its Table I

@@ -104,8 +104,9 @@ class TrainConfig:
     # flattened); 1 = the env's observation. The bend offset D and the heading are even in the
     # bend's orientation, so one observation cannot say which way to rotate; two can (the
     # previous D beside the previous rotation). Not with GAIL or the warm start: the expert
-    # dataset holds single observations
-    obs_history: int = 1
+    # dataset holds single observations. 0: the configuration's own (AlgorithmSpec.obs_history:
+    # 1, sac-hil 2), resolved on construction, so the recorded config holds the value used
+    obs_history: int = 0
     # the 20-step limit: True = a time-limit truncation that bootstraps (SB3's default,
     # handle_timeout_termination); False = the episode ends there, as the paper's robot sees
     # it (its step fraction is in the observation, so either is Markov)
@@ -153,7 +154,9 @@ class TrainConfig:
     hil_override_reward: float | None = -150.0
     hil_demo_fraction: float = 0.5  # share of every batch drawn from the expert's transitions
     hil_demo_source: str = "interventions"  # or interventions+data (the expert dataset too)
-    hil_bc_weight: float = 1.0  # Q-filtered behaviour cloning on intervention samples; 0: off
+    # Q-filtered behaviour cloning on intervention samples; 0: off. 10 measured better than 1
+    # alone and in convergence on seeds 1000-1002 (docs/learning.md)
+    hil_bc_weight: float = 10.0
 
     # --- sac-eil-gail-pre: the warm start from the expert dataset ---
     # bc: clone the expert's actions into the actor before the first episode (measured better
@@ -173,6 +176,10 @@ class TrainConfig:
 
     def __post_init__(self) -> None:
         spec = get_algorithm(self.algo)
+        if self.obs_history == 0:  # the configuration's own; frozen, so set it this once
+            object.__setattr__(self, "obs_history", spec.obs_history)
+        if self.obs_history < 1:
+            raise ConfigError(f"{_flag('obs_history')} must be >= 1 (0: the configuration's own)")
         if self.episodes < 1 or self.episodes > TRAIN_SEED_STRIDE:
             raise ConfigError(f"--episodes must be in 1..{TRAIN_SEED_STRIDE}, got {self.episodes}")
         if self.seed < 0:
@@ -185,7 +192,6 @@ class TrainConfig:
         positive = (
             "learning_rate",
             "ent_coef_init",
-            "obs_history",
             "batch_size",
             "buffer_size",
             "gradient_steps",

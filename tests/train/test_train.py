@@ -42,6 +42,8 @@ def test_each_configuration_trains_records_and_checkpoints(tmp_path, expert, alg
     assert ckpt.info.algorithm == algo and ckpt.info.episode == 6
     assert (ckpt.discriminator_state is not None) == ALGORITHMS[algo].gail
     obs = steps.filter(like="observation.").to_numpy(np.float32)[:1]
+    # a configuration that stacks observations (obs_history, sac-hil: 2) sees N of them
+    obs = np.tile(obs, (1, ckpt.model.observation_space.shape[0] // obs.shape[1]))
     action, _ = ckpt.model.predict(obs, deterministic=True)
     assert action.shape == (1, 2) and np.all(np.abs(action) <= 1)
     log = pd.read_csv(out / "episodes.csv")
