@@ -23,7 +23,15 @@ from cathlog.analysis.runs import Run
 from cathlog.errors import ConfigError
 
 # display order: the paper's five (and the pretrained variant), then anything else by name
-ALGORITHM_ORDER = ("td3", "sac", "sac-gail", "sac-eil", "sac-eil-gail", "sac-eil-gail-pre")
+ALGORITHM_ORDER = (
+    "td3",
+    "sac",
+    "sac-gail",
+    "sac-eil",
+    "sac-eil-gail",
+    "sac-eil-gail-pre",
+    "sac-hil",
+)
 PROPOSED = "sac-eil-gail"
 SECTION_LEARNING = "learning"
 SECTION_EVAL = "eval"

@@ -60,6 +60,10 @@ def check_expert(expert: str, flag: str = "--expert") -> None:
     )
 
 
+DEMO_SOURCES = ("interventions", "interventions+data")  # sac-hil's second buffer
+HIL_EXPERTS = ("heuristic", "fuzzy")  # sac-hil's selective expert
+
+
 def frame_config(frames: str, every: int):
     """The recorder's :class:`~cathlog.record.frames.FrameConfig` for ``--frames`` and
     ``--frame-every`` (the preset's qualities, the given cadence)."""
@@ -133,6 +137,24 @@ class TrainConfig:
     # where the learner's and the discriminator's tensors live: cpu, or cuda / cuda:N where
     # torch sees a GPU (refused otherwise); the env, perception and recording stay on the CPU
     device: str = "cpu"
+    # SAC's entropy coefficient alpha at the start, then tuned to SB3's target entropy (-2):
+    # SB3's default is 1.0, made for runs of 10^6 steps; its log moves about 3e-4 per gradient
+    # step, so in a 300-episode run (~5,000 steps) it stays above ~0.2 (docs/learning.md)
+    ent_coef_init: float = 1.0
+    # every learner's rewards are multiplied by this when a batch is drawn (after the hybrid
+    # relabelling); 1 = the paper's reward as it is (docs/learning.md)
+    reward_scale: float = 1.0
+    # the policy and critics see the last N observations (gymnasium's FrameStackObservation,
+    # flattened); 1 = the env's observation. The bend offset D and the heading are even in the
+    # bend's orientation, so one observation cannot say which way to rotate; two can (the
+    # previous D beside the previous rotation). Not with GAIL or the warm start: the expert
+    # dataset holds single observations. 0: the configuration's own (AlgorithmSpec.obs_history:
+    # 1, sac-hil 2), resolved on construction, so the recorded config holds the value used
+    obs_history: int = 0
+    # the 20-step limit: True = a time-limit truncation that bootstraps (SB3's default,
+    # handle_timeout_termination); False = the episode ends there, as the paper's robot sees
+    # it (its step fraction is in the observation, so either is Markov)
+    time_limit_bootstrap: bool = True
 
     # --- the hybrid reward, paper eq. 3 and 14-16: R = w_SAC r_env + w_GAIL r_GAIL + eps ---
     warmup_episodes: int = 50  # Algorithm 1: episodes < 50 are pure SAC (R = r_env)
@@ -170,6 +192,25 @@ class TrainConfig:
     # person's designations where the situation matches, else the oracle)
     expert: str = "oracle"
 
+    # --- sac-hil (ours, cathlog.train.hil): a selective expert and learning from it ---
+    # the episode from which the selective expert watches (correction_start is the paper's
+    # 50 for the EIL variants): it steps in only where the policy would fail, so from the start
+    hil_start: int = 0
+    # who takes over: "heuristic" (privileged, one step in the policy's own action space: the
+    # policy can reproduce it) or "fuzzy" (the paper's oracle and fuzzy pose correction, one
+    # net action for many moves, at junctions only)
+    hil_expert: str = "heuristic"
+    # the expert takes a junction only when the proposal would cross it into another way than
+    # the route's, or win it by less than this margin (cosine units; junction noise std 0.03)
+    hil_gate_margin: float = 0.05
+    # the stopped proposal is stored as (s, a_proposed, this reward, terminal); null: not
+    hil_override_reward: float | None = -150.0
+    hil_demo_fraction: float = 0.5  # share of every batch drawn from the expert's transitions
+    hil_demo_source: str = "interventions"  # or interventions+data (the expert dataset too)
+    # Q-filtered behaviour cloning on intervention samples; 0: off. 10 measured better than 1
+    # alone and in convergence on seeds 1000-1002 (docs/learning.md)
+    hil_bc_weight: float = 10.0
+
     # --- sac-eil-gail-pre: the warm start from the expert dataset ---
     # bc: clone the expert's actions into the actor before the first episode (measured better
     # than rlpd on the tuning seeds, README); rlpd: half of every batch from the expert data
@@ -188,6 +229,10 @@ class TrainConfig:
 
     def __post_init__(self) -> None:
         spec = get_algorithm(self.algo)
+        if self.obs_history == 0:  # the configuration's own; frozen, so set it this once
+            object.__setattr__(self, "obs_history", spec.obs_history)
+        if self.obs_history < 1:
+            raise ConfigError(f"{_flag('obs_history')} must be >= 1 (0: the configuration's own)")
         if self.episodes < 1 or self.episodes > TRAIN_SEED_STRIDE:
             raise ConfigError(f"--episodes must be in 1..{TRAIN_SEED_STRIDE}, got {self.episodes}")
         if self.seed < 0:
@@ -199,6 +244,7 @@ class TrainConfig:
             )
         positive = (
             "learning_rate",
+            "ent_coef_init",
             "batch_size",
             "buffer_size",
             "gradient_steps",
@@ -223,6 +269,9 @@ class TrainConfig:
             "checkpoint_every",
             "td3_noise_std",
             "eil_zone_mm",
+            "reward_scale",
+            "hil_bc_weight",
+            "hil_start",
         )
         for name in non_negative:
             if getattr(self, name) < 0:
@@ -250,6 +299,32 @@ class TrainConfig:
                 f"got {self.eil_final_probability}"
             )
         check_expert(self.expert)
+        if not 0.0 <= self.hil_demo_fraction < 1.0:
+            raise ConfigError(
+                f"{_flag('hil_demo_fraction')} must be in [0, 1), got {self.hil_demo_fraction}"
+            )
+        if self.hil_demo_source not in DEMO_SOURCES:
+            raise ConfigError(
+                f"{_flag('hil_demo_source')} must be one of {', '.join(DEMO_SOURCES)}, "
+                f"got {self.hil_demo_source!r}"
+            )
+        if self.obs_history > 1 and (
+            spec.needs_expert_data or (spec.hil and "data" in self.hil_demo_source)
+        ):
+            raise ConfigError(
+                f"{_flag('obs_history')} > 1 cannot be used with --algo {self.algo}: its expert "
+                "dataset holds single observations; use obs_history=1"
+            )
+        if self.hil_expert not in HIL_EXPERTS:
+            raise ConfigError(
+                f"{_flag('hil_expert')} must be one of {', '.join(HIL_EXPERTS)}, "
+                f"got {self.hil_expert!r}"
+            )
+        if spec.hil and "data" in self.hil_demo_source and not self.expert_data:
+            raise ConfigError(
+                f"--set hil_demo_source={self.hil_demo_source} needs the expert dataset: pass "
+                "--expert-data DIR"
+            )
         if self.eil_detect not in DETECTORS:
             raise ConfigError(
                 f"{_flag('eil_detect')} must be one of {', '.join(DETECTORS)}, "

@@ -30,6 +30,8 @@ from cathlog.control.eil import (
     EILConfig,
     ExpertInTheLoop,
     JunctionDetector,
+    ProposalGate,
+    WouldFail,
     info_junction,
     zone_junction,
 )
@@ -210,25 +212,37 @@ class _Silent:
 
 
 def make_expert_in_the_loop(
-    env: gym.Env, detect: JunctionDetector, *, seed: int | None = None, config: Any = None
+    env: gym.Env,
+    detect: JunctionDetector,
+    *,
+    seed: int | None = None,
+    config: Any = None,
+    accept: ProposalGate | None = None,
 ) -> ExpertInTheLoop:
     """The expert of ``config`` (default the scripted oracle) and the fuzzy loop around
     ``env``, both on vision poses; the expert's ExtractPose(I_expert) gets its own pose
-    source, as in the demonstrator."""
+    source, as in the demonstrator. ``accept``: a selective expert's check of the policy's
+    proposal (``sac-hil``)."""
     expert = make_expert(config, env)
     return ExpertInTheLoop(
         env,
         expert,
         detect=detect,
         pose_source=make_pose_source("vision", env),
+        accept=accept,
     )
+
+
+def takes_single_steps(config: Any) -> bool:
+    """sac-hil with the heuristic expert: takeovers of single steps, no fuzzy loop."""
+    return bool(config.spec.hil and config.hil_expert == "heuristic")
 
 
 def loop_config_sections(config: Any) -> dict[str, Any]:
     """The EIL variants' expert-loop sections for the recording: what
     :func:`make_expert_in_the_loop` builds (its defaults), so ``cathlog replay`` rebuilds the
     same correction loop from a training run."""
-    if not config.spec.eil:
+    if not config.spec.expert_in_loop or takes_single_steps(config):
         return {}
     return eil_sections(EILConfig(), CorrectionLoop())
 
@@ -253,23 +267,36 @@ def make_train_env(
     """
     clock = clock or TrainClock()
     env: gym.Env = BifurcationNavEnv(env_config or config.env)
-    if config.spec.eil if expert is None else expert:
+    with_expert = config.spec.expert_in_loop if expert is None else expert
+    if with_expert and takes_single_steps(config):
+        # torch and SB3 load with sac-hil's learner parts (start-up cost of the other verbs)
+        from cathlog.train.hil import SelectiveTakeover
+
+        env = SelectiveTakeover(env, clock, config.hil_start, config.hil_gate_margin)
+    elif with_expert:
         gate = FromEpisode(
             make_detector(config),
             clock,
-            config.correction_start,
+            config.hil_start if config.spec.hil else config.correction_start,
             final_probability=config.eil_final_probability,
             end=config.episodes,
             seed=config.seed,
         )
-        env = make_expert_in_the_loop(env, gate, config=config)
+        accept = WouldFail(config.hil_gate_margin) if config.spec.hil else None
+        env = make_expert_in_the_loop(env, gate, config=config, accept=accept)
     if recorder is not None:
         if getattr(config, "bifurcation_error", "off") != "off":
             env = MeasureCrossings(env, CrossingConfig(compare_at=config.bifurcation_error))
         every = config.frame_every if frame_every is None else frame_every
         env = RecordEpisodes(env, recorder, frame_every=every)
-    return TrainEpisodes(
+    env = TrainEpisodes(
         env,
         seed_of or config.episode_seed,
         limit=config.episodes if limit is None and seed_of is None else limit,
     )
+    if getattr(config, "obs_history", 1) > 1:
+        # outside the recorder: recordings keep the env's own 12-field observations
+        from gymnasium.wrappers import FlattenObservation, FrameStackObservation
+
+        env = FlattenObservation(FrameStackObservation(env, config.obs_history))
+    return env

@@ -117,6 +117,13 @@ def take_snapshot(model: Any, rows: list[dict], recorder: Any, file_episodes: in
         "_episode_num": int(model._episode_num),
         "gail_updates": int(gail.updates) if gail is not None else 0,
         "gail_recent": [s.__dict__.copy() for s in gail.recent] if gail is not None else [],
+        # SB3's logger holds the last train() call's losses until it dumps them: the
+        # per-episode log (callbacks.LearnerProbe) reads them at the next step
+        "logger": {
+            k: float(v)
+            for k, v in model.logger.name_to_value.items()
+            if k.startswith("train/") and isinstance(v, int | float)
+        },
     }
     buf = model.replay_buffer
     rows_copy = None
@@ -279,6 +286,7 @@ def restore(model: Any, saved: ResumeState) -> None:
     model.num_timesteps = int(c["num_timesteps"])
     model._n_updates = int(c["_n_updates"])
     model._episode_num = int(c["_episode_num"])
+    model.logger.name_to_value.update(c.get("logger", {}))
     g = st["generators"]
     torch.set_rng_state(t["torch_rng"])
     numpy_state = g["numpy"]

@@ -24,8 +24,12 @@ import sys
 import zipfile
 from pathlib import Path
 
+# Pinned on main 9ce9983; the messages re-pinned once since, for one explained change: the
+# expert correction record gained who designated the pose (designated_by = "oracle" here, the
+# human expert's fields appended as new optional protobuf fields). Every other topic, the
+# policy and the discriminator are 9ce9983's to the bit.
 EXPECTED = {
-    "messages": "893c5cfaf7eaf2f9e5dfd7ea56c76eb2cc9a5772fa77a3db7e89d085108f2109",
+    "messages": "191f8bb515429d848bc9e91b42ce2f5291e38eecab3ac823959c36678e47ee94",
     "policy": "3036e773da6d72a2acc57dc5d00119f225bb3df965cc8d74f7bd8a21c4b191cf",
     "discriminator": "9a6b2d9d4ebaece3fb7759980c09ee70550959c9e055b71acdb2ca06da10a643",
 }

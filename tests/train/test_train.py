@@ -1,4 +1,4 @@
-"""Each of the six configurations trains, records every episode and checkpoints; runs repeat."""
+"""Each of the seven configurations trains, records every episode and checkpoints; runs repeat."""
 
 from __future__ import annotations
 
@@ -42,6 +42,8 @@ def test_each_configuration_trains_records_and_checkpoints(tmp_path, expert, alg
     assert ckpt.info.algorithm == algo and ckpt.info.episode == 6
     assert (ckpt.discriminator_state is not None) == ALGORITHMS[algo].gail
     obs = steps.filter(like="observation.").to_numpy(np.float32)[:1]
+    # a configuration that stacks observations (obs_history, sac-hil: 2) sees N of them
+    obs = np.tile(obs, (1, ckpt.model.observation_space.shape[0] // obs.shape[1]))
     action, _ = ckpt.model.predict(obs, deterministic=True)
     assert action.shape == (1, 2) and np.all(np.abs(action) <= 1)
     log = pd.read_csv(out / "episodes.csv")
@@ -50,6 +52,11 @@ def test_each_configuration_trains_records_and_checkpoints(tmp_path, expert, alg
         # no correction before correction_start (2), and the expert did correct after it
         assert log["interventions"][:2].sum() == 0
         assert log["interventions"][2:].sum() > 0
+        assert log["interventions"].sum() == steps["is_intervention"].sum()
+    elif ALGORITHMS[algo].hil:
+        # the selective expert: none before correction_start, then only where a proposal
+        # would have taken the wrong way (maybe none in six tiny episodes)
+        assert log["interventions"][:2].sum() == 0
         assert log["interventions"].sum() == steps["is_intervention"].sum()
     else:
         assert log["interventions"].sum() == 0
