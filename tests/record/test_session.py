@@ -16,7 +16,9 @@ from cathlog.record.session import RecordConfig, run
 
 # The decoded messages (topic, log time, bytes) of three tiny runs, as 9ce9983 recorded them.
 # A change here is a change of what is recorded: explain it and version it (record/schema), then
-# update the digest.
+# update the digest. Changed once since 9ce9983: expert-jpeg's /expert/correction records who
+# designated the pose (designated_by, new optional fields of the correction record); every other
+# topic is 9ce9983's.
 GOLDEN = {
     "heuristic-raw": (dict(policy="heuristic", episodes=2, frames="raw", frame_every=2), 91),
     "expert-jpeg": (dict(policy="expert", episodes=1, frames="jpeg"), 68),
@@ -24,7 +26,7 @@ GOLDEN = {
 }
 DIGESTS = {
     "heuristic-raw": "44035c4d729a6eac",
-    "expert-jpeg": "d3d67ea1263bf451",
+    "expert-jpeg": "fb8cf7308a4ba40c",
     "random-none": "7f67726a10fe5905",
 }
 
