@@ -28,7 +28,7 @@ VERBS: dict[str, str] = {
     "view": "one recording's episodes as a rerun .rrd (--spawn)",
     "replay": "re-run a recording's episodes, perception or corrections and compare",
     "phantom": "list the built-in phantoms, draw one, generate anatomy families",
-    "train": "train one of the six algorithms; record every episode",
+    "train": "train one of the registered configurations; record every episode",
     "eval": "evaluate a trained policy alone, on any phantom",
     "experiment": "the whole study: demonstrations, dataset, training, evaluation, report "
     "(resumable)",

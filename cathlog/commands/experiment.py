@@ -44,7 +44,7 @@ FLAGS = ConfigFlags(
             "algos",
             convert=_csv,
             help="comma-separated algorithms",
-            default_text="all six: " + ",".join(ALGORITHMS),
+            default_text="all: " + ",".join(ALGORITHMS),
         ),
         Flag("seeds", help="training seeds per algorithm", default_text=_profiles("seeds")),
         "first_seed",

@@ -37,7 +37,7 @@ EXPERT_SEED = 5_000_000
 PAPER_EPISODES = 300
 
 PROFILES: dict[str, dict[str, Any]] = {
-    # `make demo`: all six configurations, 2 seeds x 80 episodes; <= 10 minutes of 2 cores
+    # `make demo`: every registered configuration, 2 seeds x 80 episodes; <= 10 minutes of 2 cores
     # (README "Measured"). 80 episodes are enough for the EIL variants to pull ahead of plain
     # SAC and TD3 once the schedule is scaled to the run's length (scale_schedule).
     "quick": {

@@ -1,4 +1,5 @@
-"""The six configurations of one trainer: which learner, which reward, whether an expert corrects.
+"""The configurations of one trainer (the paper's five, a warm-started sixth and our
+``sac-hil``): which learner, which reward, whether an expert corrects.
 
 Every name in :data:`ALGORITHMS` is the same trainer (:func:`cathlog.train.run.train`) with
 three switches, as in the paper's ablation (Table I) plus one warm-started variant::
