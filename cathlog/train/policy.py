@@ -8,6 +8,7 @@ name) that also loads a ``.zip``; it lives here, with the checkpoint format
 
 from __future__ import annotations
 
+from collections import deque
 from pathlib import Path
 
 import numpy as np
@@ -36,14 +37,26 @@ class CheckpointPolicy:
         checkpoint = load_checkpoint(path, flag="--policy")
         if observation is not None:
             check_observation(checkpoint.info, observation, flag="--policy")
+        # a policy trained on the last N observations (TrainConfig.obs_history, sac-hil's 2)
+        # gets them as training stacked them: gymnasium's FrameStackObservation padded with
+        # the reset observation, oldest first, flattened
+        self.history = max(1, int(checkpoint.info.config.get("obs_history", 1) or 1))
+        self._past: deque[np.ndarray] = deque(maxlen=self.history)
         self.model = checkpoint.model
         self.algorithm = checkpoint.info.algorithm
         self.learner = checkpoint.info.learner
 
     def reset(self) -> None:
-        pass
+        self._past.clear()
 
     def act(self, obs: np.ndarray) -> np.ndarray:
+        if self.history > 1:
+            obs = np.asarray(obs, np.float32)
+            if not self._past:  # the episode's first observation pads the history
+                self._past.extend([obs] * self.history)
+            else:
+                self._past.append(obs)
+            obs = np.concatenate(list(self._past))
         action, _ = self.model.predict(obs, deterministic=True)
         return np.asarray(action, np.float32)
 

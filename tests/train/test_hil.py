@@ -18,7 +18,7 @@ from cathlog.errors import ConfigError
 from cathlog.train import train
 from cathlog.train.expert_data import ExpertData
 from cathlog.train.hil import CathlogHilSAC, HilReplayBuffer, HilSettings, q_filtered_bc_step
-from tests.train.conftest import tiny_config
+from tests.train.conftest import TINY_ENV, tiny_config
 
 OBS = gym.spaces.Box(-10, 10, (12,), np.float32)
 ACT = gym.spaces.Box(-1, 1, (2,), np.float32)
@@ -322,3 +322,31 @@ def test_obs_history_stacks_observations_for_training_and_evaluation(tmp_path):
     assert e.episodes == 2
     with pytest.raises(ConfigError, match="obs_history"):
         tiny_config(tmp_path, "sac-gail", obs_history=2)
+
+
+def test_a_sac_hil_checkpoint_acts_in_sim_and_record_on_its_observation_history(tmp_path):
+    # `cathlog sim/record --policy CKPT.zip` stack the observations as training did: the same
+    # actions as the model fed by the training env stack's FrameStackObservation
+    from gymnasium.wrappers import FlattenObservation, FrameStackObservation
+
+    from cathlog.sim.env import BifurcationNavEnv
+    from cathlog.train.policy import make_policy
+    from cathlog.train.run import train
+
+    config = tiny_config(tmp_path, "sac-hil", expert_data="", episodes=3, checkpoint_every=0)
+    result = train(config)
+    env = BifurcationNavEnv(TINY_ENV)
+    policy = make_policy(str(result.checkpoint), env)
+    assert policy.history == 2
+    stacked = FlattenObservation(FrameStackObservation(BifurcationNavEnv(TINY_ENV), 2))
+    obs, _ = env.reset(seed=11)
+    ref, _ = stacked.reset(seed=11)
+    policy.reset()
+    for _ in range(5):
+        action = policy.act(obs)
+        expected, _ = policy.model.predict(ref, deterministic=True)
+        np.testing.assert_array_equal(action, np.asarray(expected, np.float32))
+        obs, _, term, trunc, _ = env.step(action)
+        ref, *_ = stacked.step(action)
+        if term or trunc:
+            break
