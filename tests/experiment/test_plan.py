@@ -15,14 +15,14 @@ from cathlog.train import ALGORITHMS
 from tests.experiment.conftest import tiny
 
 
-def test_the_quick_profile_is_all_six_configurations_with_fewer_seeds_and_episodes():
+def test_the_quick_profile_is_every_configuration_with_fewer_seeds_and_episodes():
     plan = build_plan(profile_config("quick"))
     trains = plan.of_kind("train")
     assert sorted({t.labels["algorithm"] for t in trains}) == sorted(ALGORITHMS)
-    assert len(trains) == 6 * 2
+    assert len(trains) == len(ALGORITHMS) * 2
     assert {t.config["episodes"] for t in trains} == {80}
     evals = plan.of_kind("eval")
-    assert len(evals) == 6 * 2 * 3
+    assert len(evals) == len(ALGORITHMS) * 2 * 3
     assert [t.id for t in plan.tasks[:2]] == ["expert", "dataset"]
     # the schedule is scaled to 80 episodes: warm-up and corrections from episode 13
     sac = plan.task("train/renal/sac-eil-gail/seed1").config
@@ -34,10 +34,11 @@ def test_the_quick_profile_is_all_six_configurations_with_fewer_seeds_and_episod
 def test_the_paper_profile_is_the_papers_protocol_with_ten_seeds():
     plan = build_plan(profile_config("paper"))
     trains, evals = plan.of_kind("train"), plan.of_kind("eval")
-    assert len(trains) == 60 and {t.config["episodes"] for t in trains} == {300}
+    assert len(trains) == len(ALGORITHMS) * 10
+    assert {t.config["episodes"] for t in trains} == {300}
     assert {t.labels["seed"] for t in trains} == set(range(10))
     assert {t.labels["phantom"] for t in evals} == {"renal", "arch", "tortuous"}
-    assert {t.config["episodes"] for t in evals} == {50} and len(evals) == 180
+    assert {t.config["episodes"] for t in evals} == {50} and len(evals) == len(ALGORITHMS) * 30
     # at 300 episodes the scaled schedule is the paper's (and cathlog train's defaults)
     c = trains[0].config
     assert (c["warmup_episodes"], c["correction_start"], c["schedule_k"]) == (50, 50, 0.04)
