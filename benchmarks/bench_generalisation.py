@@ -74,7 +74,10 @@ def run_job(job: dict) -> dict:
         overwrite=True,
         progress=False,
     )
-    config = dataclasses.replace(config, env=dataclasses.replace(config.env, phantom=job["train"]))
+    config = dataclasses.replace(
+        config,
+        env=dataclasses.replace(config.env, phantom=job["train"], observation=job["observation"]),
+    )
     config = apply_overrides(config, job["set"])
     wall0 = time.monotonic()
     result = train(config)
@@ -145,14 +148,14 @@ def print_study(rows: list[dict], evals: tuple[str, ...]) -> None:
             f"| conv median {'never' if med == float('inf') else f'{med:.0f}'} "
             f"({sum(c == float('inf') for c in conv)} censored) | alone: {cells}"
         )
-    fam = groups.get(("family:renal", "sac-eil-gail"), [])
-    unseen = [r["eval"]["family:renal"] for r in fam if "family:renal" in r["eval"]]
-    if unseen:
-        m = statistics.mean(unseen)
-        print(
-            f"\ngoal: sac-eil-gail trained on family:renal, alone on unseen renal anatomies "
-            f"{m:.1%} (>= 80 %: {'yes' if m >= 0.8 else 'no'})"
-        )
+    for (phantom, algo), rs in sorted(groups.items()):
+        unseen = [r["eval"]["family:renal"] for r in rs if "family:renal" in r["eval"]]
+        if phantom.startswith("family:renal") and unseen:
+            m = statistics.mean(unseen)
+            print(
+                f"goal: {algo} trained on {phantom}, alone on unseen renal anatomies "
+                f"{m:.1%} (>= 80 %: {'yes' if m >= 0.8 else 'no'})"
+            )
 
 
 def _expert_data(text: str) -> dict[str, str]:
@@ -180,6 +183,9 @@ def main() -> int:
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--out", default="recordings/bench-generalisation")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
+    p.add_argument(
+        "--observation", default="paper12", help="the env's observation: paper12 or route"
+    )
     p.add_argument("--json", default="", help="append every row to this JSON-lines file")
     args = p.parse_args()
     from cathlog.train.algorithms import ALGORITHMS
@@ -205,6 +211,7 @@ def main() -> int:
                         "eval_episodes": args.eval_episodes,
                         "out": args.out,
                         "set": args.set,
+                        "observation": args.observation,
                     }
                 )
     rows = run_parallel(run_job, jobs, args.workers, print_row, args.json)

@@ -199,6 +199,8 @@ def build_plan(config: ExperimentConfig) -> Plan:
             policy="expert",
             episodes=config.expert_episodes,
             phantom=config.phantom,
+            # GAIL's positives must hold the fields the runs observe (checked by name)
+            observation=env.observation,
             seed=config.expert_seed,
             out=EXPERT,
             frame_every=config.expert_frame_every,

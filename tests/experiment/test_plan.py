@@ -46,6 +46,17 @@ def test_the_paper_profile_is_the_papers_protocol_with_ten_seeds():
     assert all(e.deps == (e.id.replace("eval/", "train/").rsplit("/", 1)[0],) for e in evals)
 
 
+def test_the_demonstrations_observe_what_the_runs_observe(tmp_path):
+    # GAIL's expert dataset is checked field by field against the env: an --env-set
+    # observation must reach the expert recording too
+    plan = build_plan(tiny(tmp_path, algos=("sac-gail",), env_set=("observation=route",)))
+    assert plan.task("expert").config["observation"] == "route"
+    assert plan.task("train/renal/sac-gail/seed0").config["env"]["observation"] == "route"
+    assert build_plan(tiny(tmp_path, algos=("sac-gail",))).task("expert").config["observation"] == (
+        "paper12"
+    )
+
+
 def test_every_folder_is_named_from_the_plan_and_the_hash_is_what_is_computed(tmp_path):
     a = build_plan(tiny(tmp_path, algos=("td3", "sac-gail"), seeds=2))
     ids = [t.id for t in a.tasks]
