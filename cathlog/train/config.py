@@ -203,6 +203,11 @@ class TrainConfig:
     # the expert takes a junction only when the proposal would cross it into another way than
     # the route's, or win it by less than this margin (cosine units; junction noise std 0.03)
     hil_gate_margin: float = 0.05
+    # the share of episodes in which the single-step expert lets a wrong junction crossing
+    # pass (it still stops a push deeper into a wrong way, and its step pulls back): the
+    # policy practises the way back, which it never sees when every crossing is guarded
+    # (docs/learning.md); 0: every crossing guarded
+    hil_practice: float = 0.0
     # the stopped proposal is stored as (s, a_proposed, this reward, terminal); null: not
     hil_override_reward: float | None = -150.0
     hil_demo_fraction: float = 0.5  # share of every batch drawn from the expert's transitions
@@ -299,6 +304,8 @@ class TrainConfig:
                 f"got {self.eil_final_probability}"
             )
         check_expert(self.expert)
+        if not 0.0 <= self.hil_practice <= 1.0:
+            raise ConfigError(f"{_flag('hil_practice')} must be in [0, 1], got {self.hil_practice}")
         if not 0.0 <= self.hil_demo_fraction < 1.0:
             raise ConfigError(
                 f"{_flag('hil_demo_fraction')} must be in [0, 1), got {self.hil_demo_fraction}"

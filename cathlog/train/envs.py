@@ -272,7 +272,14 @@ def make_train_env(
         # torch and SB3 load with sac-hil's learner parts (start-up cost of the other verbs)
         from cathlog.train.hil import SelectiveTakeover
 
-        env = SelectiveTakeover(env, clock, config.hil_start, config.hil_gate_margin)
+        env = SelectiveTakeover(
+            env,
+            clock,
+            config.hil_start,
+            config.hil_gate_margin,
+            practice=config.hil_practice,
+            seed=config.seed,
+        )
     elif with_expert:
         gate = FromEpisode(
             make_detector(config),

@@ -222,12 +222,35 @@ class SelectiveTakeover(gym.Wrapper):
     """
 
     def __init__(
-        self, env: gym.Env, clock: Any, start: int = 0, margin: float = 0.05, expert: Any = None
+        self,
+        env: gym.Env,
+        clock: Any,
+        start: int = 0,
+        margin: float = 0.05,
+        expert: Any = None,
+        *,
+        practice: float = 0.0,
+        seed: int = 0,
     ):
         super().__init__(env)
 
         self.clock, self.start, self.margin = clock, start, margin
         self.expert = expert or HeuristicPolicy(env)
+        self.practice, self.seed = practice, seed
+        self._episode, self._watch_junctions = -1, True
+
+    def watches_junctions(self, episode: int) -> bool:
+        """Whether the expert stops a wrong junction crossing in ``episode``: in a share
+        ``practice`` of the episodes it does not (drawn per episode from a generator seeded with
+        (seed, episode): a run stays a pure function of its config, and a resumed one too), so
+        the policy enters a wrong way and the expert shows the way back ("deeper" is still
+        stopped: the expert's step pulls back)."""
+        if self.practice <= 0.0:
+            return True
+        if episode != self._episode:
+            draw = np.random.default_rng([self.seed, episode, 0x4A11]).random()
+            self._episode, self._watch_junctions = episode, bool(draw >= self.practice)
+        return self._watch_junctions
 
     def reset(self, **kwargs):
         self.expert.reset()
@@ -238,6 +261,8 @@ class SelectiveTakeover(gym.Wrapper):
         why = ""
         if self.clock.episode >= self.start:
             why = proposal_fails(self.env.unwrapped, proposal, self.margin)
+            if why == "junction" and not self.watches_junctions(self.clock.episode):
+                why = ""
         executed = self.expert.act(None) if why else proposal
         obs, reward, terminated, truncated, info = self.env.step(executed)
         info[K.INFO_IS_INTERVENTION] = bool(why)

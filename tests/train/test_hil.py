@@ -273,6 +273,31 @@ def test_the_single_step_expert_takes_over_only_a_failing_proposal():
     assert sim.tip_vessel in env.phantom.route()
 
 
+def test_in_practice_episodes_a_wrong_crossing_passes_and_only_the_way_deeper_is_stopped():
+    """hil_practice: in that share of episodes (drawn per episode from the seed) the expert lets
+    the wrong crossing happen; the push deeper into the wrong way is still its to stop."""
+    from cathlog.train.hil import SelectiveTakeover, proposal_fails
+    from cathlog.train.schedule import TrainClock
+
+    env, _ = _at_junction()
+    bad = next(r for r in np.linspace(-1, 1, 41) if proposal_fails(env, np.array([1.0, r])))
+    clock = TrainClock(episode=0)
+    half = SelectiveTakeover(env, clock, practice=0.5, seed=3)
+    draws = [half.watches_junctions(e) for e in range(200)]
+    assert 70 < sum(draws) < 130  # about half the episodes are guarded
+    assert draws == [
+        SelectiveTakeover(env, clock, practice=0.5, seed=3).watches_junctions(e) for e in range(200)
+    ]  # a pure function of (seed, episode)
+    assert all(SelectiveTakeover(env, clock).watches_junctions(e) for e in range(50))
+    wrapped = SelectiveTakeover(env, clock, practice=1.0)
+    _, _, _, _, info = wrapped.step(np.array([1.0, bad], np.float32))
+    assert not info[K.INFO_IS_INTERVENTION]  # the wrong crossing was the policy's
+    assert env.sim.tip_vessel not in env.phantom.route()
+    _, _, _, _, info = wrapped.step(np.array([1.0, 0.0], np.float32))
+    assert info[K.INFO_IS_INTERVENTION] and info["takeover"] == "deeper"
+    assert info[K.INFO_EXECUTED_ACTION][0] < 0  # the expert's step pulls back
+
+
 def test_pushing_past_the_target_or_deeper_off_the_route_fails():
     from cathlog.control.policies import HeuristicPolicy
     from cathlog.sim.env import BifurcationNavEnv
