@@ -45,10 +45,11 @@ FLAGS = ConfigFlags(
             help="observations from the camera image or ground truth (ablation)",
         ),
         Flag(
-            "env.observation",
+            "observation",
             choices=tuple(K.OBS_VERSIONS),
             help="the observation's fields: paper12 (the paper's 12) or route (+ the route to "
             "the target, docs/observation.md)",
+            default_text="the configuration's own: paper12, sac-hil route",
         ),
         Flag(
             "expert_data",

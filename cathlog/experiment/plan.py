@@ -155,6 +155,10 @@ def _train_config(config: ExperimentConfig, env, algo: str, seed: int, out: str)
         "overwrite",
     }
     values = {**train_defaults(config), **parse_assignments(config.train_set, "--set", known)}
+    # an observation given with --env-set is every run's; else each configuration's own
+    # (TrainConfig.observation: paper12, sac-hil route)
+    if any(item.partition("=")[0].strip() == "observation" for item in config.env_set):
+        values.setdefault("observation", env.observation)
     if not get_algorithm(algo).eil:
         values.pop("expert", None)  # --expert is the EIL runs' (the others have no expert)
     base = TrainConfig(

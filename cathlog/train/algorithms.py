@@ -23,6 +23,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from cathlog import constants as K
 from cathlog.errors import ConfigError
 
 LEARNERS = ("sac", "td3")
@@ -43,6 +44,10 @@ class AlgorithmSpec:
     # observations the learner sees at once (TrainConfig.obs_history's default): sac-hil
     # stacks the previous one, since one cannot tell which way to rotate (docs/learning.md)
     obs_history: int = 1
+    # the env's observation (TrainConfig.observation's default): the paper's configurations
+    # see the paper's 12 fields; sac-hil the route to the target too (docs/observation.md),
+    # which says which way to turn at a junction where the 12 cannot (docs/learning.md)
+    observation: str = K.OBS_PAPER12
     paper_name: str = ""  # the name in the paper's Table I
 
     @property
@@ -65,7 +70,7 @@ ALGORITHMS: dict[str, AlgorithmSpec] = {
         AlgorithmSpec("sac-eil", "sac", eil=True, paper_name="SAC-EIL"),
         AlgorithmSpec("sac-eil-gail", "sac", gail=True, eil=True, paper_name="SAC-EIL-GAIL"),
         AlgorithmSpec("sac-eil-gail-pre", "sac", gail=True, eil=True, pretrain=True),
-        AlgorithmSpec("sac-hil", "sac", hil=True, obs_history=2),
+        AlgorithmSpec("sac-hil", "sac", hil=True, obs_history=2, observation=K.OBS_ROUTE),
     )
 }
 # the paper's five, in the order of its Table I

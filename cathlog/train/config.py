@@ -119,6 +119,10 @@ class TrainConfig:
     episodes: int = 300  # the paper's 300 training episodes
     seed: int = 0  # torch, numpy and the episodes' resets (S * TRAIN_SEED_STRIDE + i)
     env: EnvConfig = field(default_factory=EnvConfig)  # phantom, observation mode, rewards
+    # the env's observation (cathlog.constants.OBS_VERSIONS), written into ``env`` on
+    # construction. "": the configuration's own (AlgorithmSpec.observation: paper12, sac-hil
+    # route), unless ``env`` was given another observation than the paper's
+    observation: str = ""
     expert_data: str = ""  # LeRobot dataset root (GAIL's positives, the warm start)
     out: str = ""  # run folder; "" = recordings/train/<phantom>/<algo>/seed<seed>
     overwrite: bool = False  # replace an existing run folder's contents
@@ -234,6 +238,18 @@ class TrainConfig:
 
     def __post_init__(self) -> None:
         spec = get_algorithm(self.algo)
+        if not self.observation:  # the configuration's own; frozen, so set it this once
+            own = self.env.observation if self.env.observation != K.OBS_PAPER12 else ""
+            object.__setattr__(self, "observation", own or spec.observation)
+        if self.observation not in K.OBS_VERSIONS:
+            raise ConfigError(
+                f"{_flag('observation')} must be one of {', '.join(K.OBS_VERSIONS)}, "
+                f"got {self.observation!r}"
+            )
+        if self.env.observation != self.observation:
+            object.__setattr__(
+                self, "env", dataclasses.replace(self.env, observation=self.observation)
+            )
         if self.obs_history == 0:  # the configuration's own; frozen, so set it this once
             object.__setattr__(self, "obs_history", spec.obs_history)
         if self.obs_history < 1:
@@ -407,6 +423,7 @@ FLAGS: dict[str, str] = {
     "bifurcation_error": "--bifurcation-error",
     "device": "--device",
     "expert": "--expert",
+    "observation": "--observation",
 }
 
 
@@ -446,6 +463,9 @@ def _coerce(hint: Any, value: Any, where: str) -> Any:
 
 
 def train_config_from_dict(data: dict[str, Any]) -> TrainConfig:
+    if isinstance(data, dict) and "observation" not in data and isinstance(data.get("env"), dict):
+        # saved before TrainConfig.observation: the env's observation is the one it ran with
+        data = {**data, "observation": data["env"].get("observation", K.OBS_PAPER12)}
     return from_dict(TrainConfig, data, where="train config")
 
 

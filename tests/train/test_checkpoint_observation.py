@@ -77,3 +77,21 @@ def test_a_checkpoint_saved_before_versions_reads_as_paper12(paper12_checkpoint,
     assert info.observation == K.OBS_PAPER12
     with pytest.raises(CheckpointError, match="trained on observation 'paper12'"):
         check_observation(info, K.OBS_ROUTE)
+
+
+def test_each_configuration_observes_its_own_fields_unless_told_otherwise():
+    from cathlog.train.config import TrainConfig, train_config_from_dict
+
+    assert TrainConfig(algo="sac").env.observation == K.OBS_PAPER12  # the paper's 12
+    hil = TrainConfig(algo="sac-hil")
+    assert hil.observation == hil.env.observation == K.OBS_ROUTE  # ours sees the route
+    mine = TrainConfig(algo="sac-hil", observation=K.OBS_PAPER12)
+    assert mine.env.observation == K.OBS_PAPER12
+    route_env = dataclasses.replace(TINY_ENV, observation=K.OBS_ROUTE)
+    assert TrainConfig(algo="sac", env=route_env).observation == K.OBS_ROUTE  # the env's kept
+    # a config saved before the field: the env's observation is what it ran with
+    old = TrainConfig(algo="sac-hil", observation=K.OBS_PAPER12).to_dict()
+    del old["observation"]
+    assert train_config_from_dict(old).env.observation == K.OBS_PAPER12
+    with pytest.raises(CathlogError, match="--observation"):
+        TrainConfig(algo="sac", observation="paper13")

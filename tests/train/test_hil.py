@@ -18,7 +18,7 @@ from cathlog.errors import ConfigError
 from cathlog.train import train
 from cathlog.train.expert_data import ExpertData
 from cathlog.train.hil import CathlogHilSAC, HilReplayBuffer, HilSettings, q_filtered_bc_step
-from tests.train.conftest import TINY_ENV, tiny_config
+from tests.train.conftest import tiny_config
 
 OBS = gym.spaces.Box(-10, 10, (12,), np.float32)
 ACT = gym.spaces.Box(-1, 1, (2,), np.float32)
@@ -338,11 +338,14 @@ def test_obs_history_stacks_observations_for_training_and_evaluation(tmp_path):
     from cathlog.train.checkpoint import load_checkpoint
 
     model = load_checkpoint(result.out / "checkpoints" / "final.zip").model
-    assert model.observation_space.shape == (24,)
+    # sac-hil's own observation is the route one (22 fields), two of them stacked
+    assert config.observation == config.env.observation == K.OBS_ROUTE
+    assert model.observation_space.shape == (2 * len(K.ROUTE_OBS_NAMES),)
     from cathlog.record.reader import read_steps
 
     steps = read_steps(result.out / "train.mcap")
-    assert len(steps.filter(like="observation.").columns) == 12  # recorded as the env's
+    # recorded as the env's
+    assert len(steps.filter(like="observation.").columns) == len(K.ROUTE_OBS_NAMES)
     e = evaluate(EvalConfig(checkpoint=str(result.out), episodes=2, progress=False))
     assert e.episodes == 2
     with pytest.raises(ConfigError, match="obs_history"):
@@ -360,10 +363,10 @@ def test_a_sac_hil_checkpoint_acts_in_sim_and_record_on_its_observation_history(
 
     config = tiny_config(tmp_path, "sac-hil", expert_data="", episodes=3, checkpoint_every=0)
     result = train(config)
-    env = BifurcationNavEnv(TINY_ENV)
+    env = BifurcationNavEnv(config.env)  # sac-hil's own observation: route
     policy = make_policy(str(result.checkpoint), env)
     assert policy.history == 2
-    stacked = FlattenObservation(FrameStackObservation(BifurcationNavEnv(TINY_ENV), 2))
+    stacked = FlattenObservation(FrameStackObservation(BifurcationNavEnv(config.env), 2))
     obs, _ = env.reset(seed=11)
     ref, _ = stacked.reset(seed=11)
     policy.reset()
