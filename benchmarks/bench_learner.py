@@ -30,6 +30,9 @@ orientation: with the tip ``--ahead-mm`` before the first junction (ground truth
 for theta in -180..160 deg the observed bend offset D and heading, and the route's margin at the
 junction (> 0: the tip enters the route's daughter).
 
+``alone EVAL.mcap|DIR ...`` prints how each evaluation alone ended: successes, the failures by
+kind and the tip's last vessel, the share of steps turning by |a_rot| > 0.9.
+
 ``table`` prints one row per run for the ablation table of ``docs/learning.md``: variant (the
 TrainConfig fields that differ from the defaults), seed, training success, last 50, episodes
 to convergence (``>N``: censored), interventions per episode over the last 50, and the final
@@ -42,6 +45,7 @@ import argparse
 import json
 import statistics
 import sys
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -288,6 +292,30 @@ def mirror(phantom: str, ahead_mm: float) -> None:
     env.close()
 
 
+def alone(paths: list[str]) -> None:
+    """How each evaluation (``eval.mcap``, the policy alone) ended: successes, its failures by
+    kind and the tip's last vessel, and the share of steps that turn the base by more than 0.9
+    of the range (a policy that spins instead of setting the bend)."""
+    files = sorted(
+        {
+            f
+            for p in paths
+            for f in ([Path(p)] if p.endswith(".mcap") else Path(p).rglob("eval.mcap"))
+        }
+    )
+    for f in files:
+        eps, st = read_episodes(f), read_steps(f)
+        last = st.groupby("episode").tail(1)
+        fails = last[~last.episode.isin(eps[eps.success].episode)]
+        kinds = Counter(zip(fails.failure, fails.vessel, strict=True))
+        spin = float((st["action.rotation"].abs() > 0.9).mean())
+        print(
+            f"{f}: {int(eps.success.sum())}/{len(eps)} alone; |a_rot| > 0.9 on {spin:.0%} of "
+            f"{len(st)} steps; failures: "
+            + (", ".join(f"{k}/{v} {n}" for (k, v), n in kinds.most_common()) or "none")
+        )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -299,12 +327,17 @@ def main() -> None:
     m = sub.add_parser("mirror")
     m.add_argument("--phantom", default="renal")
     m.add_argument("--ahead-mm", type=float, default=8.0)
+    a = sub.add_parser("alone")
+    a.add_argument("paths", nargs="+", help="eval.mcap files or folders holding them")
     p = sub.add_parser("plot")
     p.add_argument("runs", nargs="+")
     p.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
     if args.cmd == "mirror":
         mirror(args.phantom, args.ahead_mm)
+        return
+    if args.cmd == "alone":
+        alone(args.paths)
         return
     runs = run_folders(args.runs)
     if not runs:
