@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from cathlog import constants as K
 from cathlog import untrusted
 from cathlog.datasets import ConvertConfig, convert
 from cathlog.errors import ExperimentError
@@ -200,11 +201,13 @@ def _dataset(root: Path, task: Task) -> dict[str, Any]:
 _EXPERT_CACHE: dict[tuple[str, int], Any] = {}
 
 
-def _expert_data(path: Path):
-    key = (str(path.resolve()), (path / "meta" / "cathlog.json").stat().st_mtime_ns)
+def _expert_data(path: Path, observation: str):
+    """The dataset's transitions, checked against the run's observation fields."""
+    mtime = (path / "meta" / "cathlog.json").stat().st_mtime_ns
+    key = (str(path.resolve()), mtime, observation)
     if key not in _EXPERT_CACHE:
         _EXPERT_CACHE.clear()
-        _EXPERT_CACHE[key] = load_expert_data(path)
+        _EXPERT_CACHE[key] = load_expert_data(path, K.obs_names(observation))
     return _EXPERT_CACHE[key]
 
 
@@ -215,7 +218,7 @@ def _train(root: Path, task: Task) -> dict[str, Any]:
     expert = None
     if config.expert_data:
         expert_path = root / config.expert_data
-        expert = _expert_data(expert_path)
+        expert = _expert_data(expert_path, config.env.observation)
         config = dataclasses.replace(config, expert_data=str(expert_path))
     config = dataclasses.replace(config, out=str(root / config.out), progress=False)
     r = train(config, expert=expert)

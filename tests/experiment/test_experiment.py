@@ -17,7 +17,7 @@ from cathlog.analysis import load_runs
 from cathlog.experiment import is_done, read_plan
 from cathlog.record.reader import read_episodes, read_info, read_steps
 from tests.experiment import standins
-from tests.experiment.conftest import run, tiny
+from tests.experiment.conftest import TINY_ENV, run, tiny
 from tests.testpoints import Hold
 
 
@@ -185,3 +185,22 @@ def test_a_run_that_fails_for_good_moves_out_and_the_others_finish(tmp_path):
     assert "failed: train/renal/sac-eil/seed0" in ran.summary
     runs = pd.read_csv(root / "report" / "runs.csv")
     assert list(runs["algorithm"]) == ["sac"]  # the report shows what finished
+
+
+def test_a_study_on_the_route_observation_trains_gail_on_route_demonstrations(tmp_path):
+    # --env-set observation=route: the demonstrations, the dataset and the GAIL runs all
+    # observe the route fields (the worker checks the dataset against the run's env)
+    config = tiny(
+        tmp_path / "route",
+        algos=("sac-gail",),
+        episodes=2,
+        eval_episodes=0,
+        env_set=(*TINY_ENV, "observation=route"),
+        report=False,
+    )
+    result = run(config).result
+    assert result.ok and not result.failed
+    meta = json.loads((tmp_path / "route" / "dataset" / "meta" / "cathlog.json").read_text())
+    assert meta["obs_version"] == "route"
+    steps = read_steps(tmp_path / "route" / "train" / "renal" / "sac-gail" / "seed0" / "train.mcap")
+    assert "observation.route_turn_cos" in steps.columns
