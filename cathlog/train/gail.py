@@ -15,6 +15,7 @@ import torch
 from cathlog.train.buffers import HybridReplayBuffer
 from cathlog.train.discriminator import Discriminator, DiscriminatorStats, discriminator_step
 from cathlog.train.expert_data import ExpertData
+from cathlog.train.optim import FlatAdam
 
 
 class GailTrainer:
@@ -31,7 +32,8 @@ class GailTrainer:
         corrections_are_positive: bool = False,
     ):
         self.discriminator = discriminator
-        self.optimizer = torch.optim.Adam(discriminator.parameters(), lr=learning_rate)
+        # torch's Adam bit for bit, cheaper per step on the CPU (cathlog.train.optim)
+        self.optimizer = FlatAdam(discriminator.parameters(), lr=learning_rate)
         self.expert = expert
         self.batch_size = batch_size
         self.grad_penalty = grad_penalty

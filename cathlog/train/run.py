@@ -186,6 +186,7 @@ def build_model(config: TrainConfig, env, expert: ExpertData | None, clock: Trai
         kwargs["action_noise"] = NormalActionNoise(np.zeros(2), np.full(2, config.td3_noise_std))
     model_class = CathlogHilSAC if spec.hil else LEARNER_CLASSES[spec.learner]
     model = model_class("MlpPolicy", env, **kwargs)
+    use_flat_adam(model)
     # SB3's own logger would make an empty folder in the temp dir for every run (configure()
     # with no folder); everything a run reports goes to its recording and episodes.csv
     from stable_baselines3.common.logger import Logger
@@ -227,6 +228,19 @@ def build_model(config: TrainConfig, env, expert: ExpertData | None, clock: Trai
         model.replay_buffer.attach_demos(config.hil_demo_fraction, data)
     torch.set_num_threads(1)
     return model
+
+
+def use_flat_adam(model) -> None:
+    """The learner's CPU optimizers as :class:`~cathlog.train.optim.FlatAdam`: torch's Adam bit
+    for bit, its per-tensor loop as one update (a fifth of a [64, 64] gradient step)."""
+    from cathlog.train.optim import FlatAdam
+
+    if model.device.type != "cpu":
+        return  # torch's CUDA default (foreach) is kept as it is
+    model.actor.optimizer = FlatAdam.like(model.actor.optimizer)
+    model.critic.optimizer = FlatAdam.like(model.critic.optimizer)
+    if getattr(model, "ent_coef_optimizer", None) is not None:
+        model.ent_coef_optimizer = FlatAdam.like(model.ent_coef_optimizer)
 
 
 def schedule(config: TrainConfig) -> HybridSchedule:
