@@ -144,18 +144,42 @@ def keep_catheter_component(
     Returns:
         (H, W) bool, the chosen component (all False when none qualifies).
     """
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask_u8, connectivity=8)
+    n, labels = cv2.connectedComponents(mask_u8, connectivity=8)
     if n <= 1:
         return np.zeros(mask_u8.shape, bool)
-    area = stats[1:, cv2.CC_STAT_AREA].astype(float)
-    w = stats[1:, cv2.CC_STAT_WIDTH].astype(float)
-    h = stats[1:, cv2.CC_STAT_HEIGHT].astype(float)
+    area, w, h = (v.astype(float) for v in component_stats(mask_u8, labels))
     elongated = (w * w + h * h) >= min_elongation * area
     score = np.where(elongated & (area >= min_area_px), area, -1.0)
     best = int(np.argmax(score))
     if score[best] < 0:
         return np.zeros(mask_u8.shape, bool)
     return labels == best + 1
+
+
+def component_stats(
+    mask_u8: np.ndarray, labels: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Area, bounding-box width and height (px) of components 1..n-1 of ``labels``.
+
+    OpenCV's ``connectedComponentsWithStats`` values (the same labels, the same integers), at
+    a fraction of its cost: it visits every pixel of the region, where the catheter's few
+    thousand are found with ``findNonZero`` (``tests/vision/test_segment.py`` compares them).
+
+    Args:
+        mask_u8: (H, W) uint8, non-zero on the labelled pixels (with at least one).
+        labels: (H, W) int32, ``cv2.connectedComponents(mask_u8)``'s labels.
+    """
+    pts = cv2.findNonZero(np.ascontiguousarray(mask_u8))[:, 0]
+    cols, rows = pts[:, 0], pts[:, 1]  # in raster order
+    lab = labels[rows, cols]
+    order = np.argsort(lab, kind="stable")  # rows stay sorted within each label
+    lab = lab[order]
+    starts = np.flatnonzero(np.r_[True, lab[1:] != lab[:-1]])
+    ends = np.r_[starts[1:], len(lab)] - 1
+    cols, rows = cols[order], rows[order]
+    area = np.diff(np.r_[starts, len(lab)])
+    width = np.maximum.reduceat(cols, starts) - np.minimum.reduceat(cols, starts) + 1
+    return area, width, rows[ends] - rows[starts] + 1
 
 
 def segment_in(

@@ -9,15 +9,20 @@ All point arrays are pixels ``(col, row)``; masks and skeletons are (H, W) bool.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import cv2
 import numpy as np
-from scipy.signal import savgol_filter
-from scipy.sparse import coo_matrix
+from scipy.linalg import lstsq
+from scipy.ndimage import convolve1d
+from scipy.signal import savgol_coeffs
+from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 from skimage.morphology import skeletonize
 
-# The 4 "forward" neighbour offsets (drow, dcol); with their opposites they are the 8-neighbours.
-_FORWARD = ((0, 1), (1, -1), (1, 0), (1, 1))
+# The 8 neighbour offsets (drow, dcol) in raster order, and the step length to each, px.
+_ALL = ((-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1))
+_STEP = np.array([np.hypot(dr, dc) for dr, dc in _ALL])
 
 
 def distance_transform(mask: np.ndarray) -> np.ndarray:
@@ -54,28 +59,28 @@ def skeleton_graph(skeleton: np.ndarray) -> tuple[np.ndarray, object]:
     Returns:
         ``(rc, adjacency)``: (n, 2) int ``(row, col)`` of the n skeleton pixels and an (n, n)
         scipy sparse CSR adjacency matrix, symmetric, weighted by the step length in px
-        (1 for a side neighbour, sqrt 2 for a diagonal one).
+        (1 for a side neighbour, sqrt 2 for a diagonal one), in canonical form (each row's
+        columns sorted, no duplicates): built row by row, the neighbours in raster order.
     """
     rc = np.argwhere(skeleton)
     n = len(rc)
-    index = np.full(skeleton.shape, -1, dtype=np.int64)
-    index[rc[:, 0], rc[:, 1]] = np.arange(n)
     h, w = skeleton.shape
-    src, dst, step = [], [], []
-    for dr, dc in _FORWARD:
-        r2, c2 = rc[:, 0] + dr, rc[:, 1] + dc
-        inside = (r2 >= 0) & (r2 < h) & (c2 >= 0) & (c2 < w)
-        j = np.full(n, -1, dtype=np.int64)
-        j[inside] = index[r2[inside], c2[inside]]
-        linked = j >= 0
-        src.append(np.nonzero(linked)[0])
-        dst.append(j[linked])
-        step.append(np.full(np.count_nonzero(linked), np.hypot(dr, dc)))
-    i, j, d = np.concatenate(src), np.concatenate(dst), np.concatenate(step)
-    adj = coo_matrix(
-        (np.concatenate([d, d]), (np.concatenate([i, j]), np.concatenate([j, i]))), shape=(n, n)
+    # node index per pixel, -1 elsewhere, with a border of -1 so every neighbour is inside
+    index = np.full((h + 2, w + 2), -1, dtype=np.int64)
+    index[rc[:, 0] + 1, rc[:, 1] + 1] = np.arange(n)
+    neighbours = np.stack([index[rc[:, 0] + 1 + dr, rc[:, 1] + 1 + dc] for dr, dc in _ALL], 1)
+    linked = neighbours >= 0
+    indptr = np.zeros(n + 1, dtype=np.int32)
+    np.cumsum(np.count_nonzero(linked, axis=1), out=indptr[1:])
+    adj = csr_matrix(
+        (
+            np.broadcast_to(_STEP, (n, len(_ALL)))[linked],
+            neighbours[linked].astype(np.int32),
+            indptr,
+        ),
+        shape=(n, n),
     )
-    return rc, adj.tocsr()
+    return rc, adj
 
 
 def _farthest(adj: object, start: int) -> tuple[int, np.ndarray]:
@@ -147,7 +152,44 @@ def smooth_path(path_px: np.ndarray, window_px: int = 15, polyorder: int = 2) ->
         return pts
     # mode="interp" fits the end windows with the same polynomial rather than padding, so the
     # ends (the tip) are not pulled inwards
-    return savgol_filter(pts, win, polyorder, axis=0, mode="interp")
+    return _savgol_interp(pts, win, polyorder)
+
+
+@lru_cache(maxsize=64)
+def _savgol_parts(window: int, polyorder: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """What scipy's ``savgol_filter(mode="interp")`` computes afresh per call and which depends
+    on the window only: the filter's coefficients and the edge fits' scaled Vandermonde matrix
+    (``scipy.signal._polyutils.polyfit``'s ``lhs``, ``scale`` and ``rcond``). Read-only."""
+    coeffs = savgol_coeffs(window, polyorder)
+    x = np.arange(0, window, dtype=np.float64)
+    powers = np.flip(np.arange(polyorder + 1, dtype=np.float64))
+    lhs = x[:, None] ** powers[None, :]
+    scale = np.sqrt(np.sum(lhs * lhs, axis=0))
+    lhs /= scale
+    for a in (coeffs, lhs, scale):
+        a.flags.writeable = False
+    return coeffs, lhs, scale, x.shape[0] * np.finfo(np.float64).eps
+
+
+def _savgol_interp(pts: np.ndarray, window: int, polyorder: int) -> np.ndarray:
+    """``scipy.signal.savgol_filter(pts, window, polyorder, axis=0, mode="interp")`` of an
+    (N, 2) float64 path, N >= window, bit for bit: scipy 1.18's steps (a convolution, then each
+    end's ``window`` samples fitted by least squares and the polynomial evaluated on its
+    ``window // 2`` outer samples), the per-window parts computed once (a third of its cost
+    was recomputing them and its array-API dispatch). ``tests/vision/test_skeleton.py``
+    compares it with scipy's."""
+    coeffs, lhs, scale, rcond = _savgol_parts(window, polyorder)
+    y = convolve1d(pts, coeffs, axis=0, mode="constant")
+    n, half = len(pts), window // 2
+    for start, first, stop in ((0, 0, half), (n - window, n - half, n)):
+        c = lstsq(lhs, pts[start : start + window], cond=rcond)[0]
+        c = (c.T / scale).T
+        at = np.arange(first - start, stop - start, dtype=c.dtype).reshape(-1, 1)
+        values = np.zeros_like(at)
+        for j in range(c.shape[0]):  # polyval, Horner's rule as scipy's
+            values = values * at + c[j, ...]
+        y[first:stop] = values / 1.0
+    return y
 
 
 def extract_centerline(mask: np.ndarray, *, window_px: int = 15, polyorder: int = 2) -> np.ndarray:

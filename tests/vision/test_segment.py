@@ -91,3 +91,27 @@ def test_check_frame_rejects_what_is_never_a_frame(frame, words):
 def test_threshold_segmenter_config_is_checked():
     with pytest.raises(ConfigError, match="method"):
         ThresholdSegmenter(method="adaptive")
+
+
+def test_component_stats_are_opencvs():
+    """Area and bounding box per component as connectedComponentsWithStats gives them
+    (issue 21: the stats are computed from the labelled pixels, not OpenCV's full scan)."""
+    from cathlog.vision.segment import component_stats
+
+    rng = np.random.default_rng(5)
+    for trial in range(60):
+        shape = (int(rng.integers(1, 90)), int(rng.integers(1, 90)))
+        mask = (rng.random(shape) < rng.uniform(0.02, 0.7)).astype(np.uint8)
+        mask *= np.uint8(1 + trial % 200)  # any non-zero value is foreground
+        if trial % 7 == 0:  # a frame's worth, with a catheter in it
+            mask = (draw_catheter_frame(seed=trial).frame < 60).astype(np.uint8)
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+        if n <= 1:
+            continue
+        # keep_catheter_component labels with connectedComponents: OpenCV's same labels
+        plain = cv2.connectedComponents(mask, connectivity=8)[1]
+        assert np.array_equal(plain, labels)
+        area, width, height = component_stats(mask, plain)
+        assert np.array_equal(area, stats[1:, cv2.CC_STAT_AREA])
+        assert np.array_equal(width, stats[1:, cv2.CC_STAT_WIDTH])
+        assert np.array_equal(height, stats[1:, cv2.CC_STAT_HEIGHT])

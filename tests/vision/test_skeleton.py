@@ -64,3 +64,42 @@ def test_smooth_path_keeps_short_paths_and_reduces_staircase():
     resid_raw = np.abs(steps[:, 1] - steps[:, 0] / 2.0)
     resid = np.abs(smooth[5:-5, 1] - smooth[5:-5, 0] / 2.0)
     assert resid.max() < resid_raw.max()
+
+
+def test_savgol_is_scipys_bit_for_bit():
+    """smooth_path's Savitzky-Golay (its window's parts computed once, issue 21) gives scipy's
+    savgol_filter(mode="interp") to the bit, on pixel paths and on noisy float ones."""
+    from scipy.signal import savgol_filter
+
+    from cathlog.vision.skeleton import _savgol_interp
+
+    rng = np.random.default_rng(2)
+    paths = [np.cumsum(rng.integers(-1, 2, size=(int(n), 2)), 0) for n in rng.integers(15, 400, 40)]
+    paths += [rng.normal(size=(int(n), 2)) * 300 for n in rng.integers(15, 50, 20)]
+    for path in paths:
+        pts = np.asarray(path, dtype=float)
+        for window, order in ((15, 2), (7, 3), (5, 2), (15, 1)):
+            expected = savgol_filter(pts, window, order, axis=0, mode="interp")
+            assert np.array_equal(_savgol_interp(pts, window, order), expected)
+        assert np.array_equal(smooth_path(path), savgol_filter(pts, 15, 2, axis=0, mode="interp"))
+
+
+def test_skeleton_graph_is_the_canonical_csr_of_its_8_neighbours():
+    from cathlog.vision.skeleton import skeleton_graph
+
+    rng = np.random.default_rng(3)
+    for _ in range(30):
+        skeleton = rng.random((int(rng.integers(1, 40)), int(rng.integers(1, 40)))) < 0.5
+        rc, adj = skeleton_graph(skeleton)
+        assert np.array_equal(rc, np.argwhere(skeleton))
+        dense = np.zeros((len(rc), len(rc)))
+        for i, (r, c) in enumerate(rc):
+            for j, (r2, c2) in enumerate(rc):
+                if i != j and max(abs(r - r2), abs(c - c2)) == 1:
+                    dense[i, j] = np.hypot(r - r2, c - c2)
+        assert np.array_equal(adj.toarray(), dense)
+        # what coo_matrix(...).tocsr() gave before: sorted columns, no duplicates, int32
+        assert adj.has_canonical_format and adj.indices.dtype == np.int32
+        canonical = adj.tocoo().tocsr()
+        assert np.array_equal(adj.indices, canonical.indices)
+        assert np.array_equal(adj.data, canonical.data)
