@@ -15,7 +15,6 @@ import cv2
 import numpy as np
 from scipy.linalg import lstsq
 from scipy.ndimage import convolve1d
-from scipy.signal import savgol_coeffs
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 from skimage.morphology import skeletonize
@@ -158,9 +157,10 @@ def smooth_path(path_px: np.ndarray, window_px: int = 15, polyorder: int = 2) ->
 @lru_cache(maxsize=64)
 def _savgol_parts(window: int, polyorder: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
     """What scipy's ``savgol_filter(mode="interp")`` computes afresh per call and which depends
-    on the window only: the filter's coefficients and the edge fits' scaled Vandermonde matrix
+    on the window only: the filter's coefficients (``savgol_coeffs``) and the edge fits' scaled
+    Vandermonde matrix
     (``scipy.signal._polyutils.polyfit``'s ``lhs``, ``scale`` and ``rcond``). Read-only."""
-    coeffs = savgol_coeffs(window, polyorder)
+    coeffs = _savgol_coeffs(window, polyorder)
     x = np.arange(0, window, dtype=np.float64)
     powers = np.flip(np.arange(polyorder + 1, dtype=np.float64))
     lhs = x[:, None] ** powers[None, :]
@@ -169,6 +169,19 @@ def _savgol_parts(window: int, polyorder: int) -> tuple[np.ndarray, np.ndarray, 
     for a in (coeffs, lhs, scale):
         a.flags.writeable = False
     return coeffs, lhs, scale, x.shape[0] * np.finfo(np.float64).eps
+
+
+def _savgol_coeffs(window: int, polyorder: int) -> np.ndarray:
+    """``scipy.signal.savgol_coeffs(window, polyorder)`` (smoothing, no derivative), its steps:
+    without importing ``scipy.signal``, which takes ~0.4 s (``scipy.stats`` with it) at the
+    start of every run that perceives."""
+    half, odd = divmod(window, 2)
+    pos = half if odd else half - 0.5
+    x = np.flip(np.arange(-pos, window - pos, dtype=np.float64))  # use="conv"
+    a = x ** np.arange(polyorder + 1, dtype=np.float64).reshape(-1, 1)
+    y = np.zeros(polyorder + 1, dtype=np.float64)
+    y[0] = 1.0
+    return lstsq(a, y, cond=np.finfo(np.float64).eps)[0]
 
 
 def _savgol_interp(pts: np.ndarray, window: int, polyorder: int) -> np.ndarray:

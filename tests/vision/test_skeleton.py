@@ -69,9 +69,13 @@ def test_smooth_path_keeps_short_paths_and_reduces_staircase():
 def test_savgol_is_scipys_bit_for_bit():
     """smooth_path's Savitzky-Golay (its window's parts computed once, issue 21) gives scipy's
     savgol_filter(mode="interp") to the bit, on pixel paths and on noisy float ones."""
-    from scipy.signal import savgol_filter
+    from scipy.signal import savgol_coeffs, savgol_filter
 
-    from cathlog.vision.skeleton import _savgol_interp
+    from cathlog.vision.skeleton import _savgol_coeffs, _savgol_interp
+
+    for window in range(3, 32):
+        for order in range(min(window, 5)):
+            assert np.array_equal(_savgol_coeffs(window, order), savgol_coeffs(window, order))
 
     rng = np.random.default_rng(2)
     paths = [np.cumsum(rng.integers(-1, 2, size=(int(n), 2)), 0) for n in rng.integers(15, 400, 40)]
