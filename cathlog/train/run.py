@@ -233,6 +233,7 @@ def build_model(config: TrainConfig, env, expert: ExpertData | None, clock: Trai
 def use_flat_adam(model) -> None:
     """The learner's CPU optimizers as :class:`~cathlog.train.optim.FlatAdam`: torch's Adam bit
     for bit, its per-tensor loop as one update (a fifth of a [64, 64] gradient step)."""
+    # torch loads when a run starts, not when the package is imported (start-up cost)
     from cathlog.train.optim import FlatAdam
 
     if model.device.type != "cpu":
