@@ -84,7 +84,9 @@ def skeleton_graph(skeleton: np.ndarray) -> tuple[np.ndarray, object]:
 
 def _farthest(adj: object, start: int) -> tuple[int, np.ndarray]:
     """Search from ``start``: the farthest node along the skeleton and the predecessors."""
-    dist, pred = dijkstra(adj, directed=False, indices=start, return_predecessors=True)
+    # the graph is symmetric, so its directed search is the undirected one (scipy's undirected
+    # mode also scans the transpose, which relaxes the same edges again; half the cost)
+    dist, pred = dijkstra(adj, directed=True, indices=start, return_predecessors=True)
     dist[~np.isfinite(dist)] = -1.0  # other components are not reachable
     return int(np.argmax(dist)), pred
 

@@ -107,3 +107,23 @@ def test_skeleton_graph_is_the_canonical_csr_of_its_8_neighbours():
         canonical = adj.tocoo().tocsr()
         assert np.array_equal(adj.indices, canonical.indices)
         assert np.array_equal(adj.data, canonical.data)
+
+
+def test_the_directed_search_of_the_symmetric_graph_is_the_undirected_one():
+    """_farthest searches skeleton_graph's matrix as directed (half scipy's undirected cost):
+    the distances and the predecessors, ties included, are the undirected search's."""
+    from scipy.sparse.csgraph import dijkstra
+
+    from cathlog.vision.skeleton import _farthest, skeleton_graph
+
+    rng = np.random.default_rng(4)
+    for _ in range(60):
+        skeleton = rng.random((int(rng.integers(2, 50)), int(rng.integers(2, 50)))) < 0.6
+        _rc, adj = skeleton_graph(skeleton)
+        if adj.shape[0] == 0:
+            continue
+        for start in {0, adj.shape[0] // 2, adj.shape[0] - 1}:
+            dist, pred = dijkstra(adj, directed=False, indices=start, return_predecessors=True)
+            dist[~np.isfinite(dist)] = -1.0
+            far, pred_far = _farthest(adj, start)
+            assert far == int(np.argmax(dist)) and np.array_equal(pred_far, pred)
