@@ -10,8 +10,10 @@ frames recorded) are captured with this checkout: each frame and its arguments (
 ROI around the last tip, the entry point, the bend length), the first ``--calls`` of the run.
 Then each tree, in a subprocess of its own (``PYTHONPATH`` set to it) and in interleaved
 rounds, replays them: CPU time per call (``time.process_time``, the minimum over its
-repeats) and a digest of every estimate (all fields of each ``PoseEstimate``), also of
-whole-frame searches of every fourth frame. Equal digests: the same poses, to the bit.
+repeats; with a reference, the ratio of each round's two replays, run back to back, and its
+median: steadier on a loaded machine than the ratio of the minima) and a digest of every
+estimate (all fields of each ``PoseEstimate``), also of whole-frame searches of every fourth
+frame. Equal digests: the same poses, to the bit.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import argparse
 import json
 import os
 import pickle
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -153,6 +156,13 @@ def main() -> int:
     if "reference" in best:
         ratio = best["reference"] / best["current"]
         line += f", reference {best['reference']:.3f}, reference / current {ratio:.2f}"
+        # each round's two replays ran back to back: their ratio is steadier than the minima
+        pairs = [
+            ref["ms"] / cur["ms"]
+            for cur, ref in zip(results["current"], results["reference"], strict=True)
+        ]
+        line += f"; per round {', '.join(f'{x:.2f}' for x in pairs)}"
+        line += f" (median {statistics.median(pairs):.2f})"
     print(line)
     digests = {name: {x["digest"] for x in rs} for name, rs in results.items()}
     same = len(set().union(*digests.values())) == 1
