@@ -153,3 +153,22 @@ def test_a_64x64_learner_learns_bit_for_bit_as_with_torchs_adam(learner):
         return [state[k] for k in sorted(state)]
 
     assert _same(trained(False), trained(True))
+
+
+def test_a_buffer_above_atens_grain_is_exact_on_one_thread_and_not_used_on_more():
+    """[256, 256] critics (140k elements, above the 32768 at which ATen splits a loop across
+    threads): on one thread, as training runs, the buffer is used and exact; on more it is not
+    used (a split would put scalar tails inside it)."""
+    shapes = [(256, 14), (256,), (256, 256), (256,), (1, 256), (1,)] * 2
+    threads = torch.get_num_threads()
+    try:
+        torch.set_num_threads(1)
+        ref, p_ref = _run(torch.optim.Adam, shapes, 12)
+        flat, p_flat = _run(FlatAdam, shapes, 12)
+        assert flat._flat is not None and flat._flat[0].flat
+        assert _same(p_ref, p_flat) and _same(_moments(ref, p_ref), _moments(flat, p_flat))
+        torch.set_num_threads(2)
+        more, _ = _run(FlatAdam, shapes, 3)
+        assert more._flat[0].flat == [] and len(more._flat[0].rest) == len(shapes)
+    finally:
+        torch.set_num_threads(threads)
