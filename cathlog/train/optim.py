@@ -60,8 +60,13 @@ class FlatAdam(torch.optim.Adam):
     def step(self, closure=None):  # type: ignore[override]
         if closure is None and self._can_flatten():
             flat = self._flat if self._flat is not None else self._build()
-            if flat is not None and all(
-                f is not None and f.valid(g) for g, f in zip(self.param_groups, flat, strict=True)
+            if (
+                flat is not None
+                and len(flat) == len(self.param_groups)  # no group added since
+                and all(
+                    f is not None and f.valid(g)
+                    for g, f in zip(self.param_groups, flat, strict=True)
+                )
             ):
                 with torch.no_grad():
                     for group, f in zip(self.param_groups, flat, strict=True):

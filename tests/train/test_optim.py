@@ -172,3 +172,18 @@ def test_a_buffer_above_atens_grain_is_exact_on_one_thread_and_not_used_on_more(
         assert more._flat[0].flat == [] and len(more._flat[0].rest) == len(shapes)
     finally:
         torch.set_num_threads(threads)
+
+
+def test_a_group_added_after_the_buffers_were_built_is_stepped_as_torch_does():
+    flat, params = _run(FlatAdam, SHAPES, 5)
+    ref, p_ref = _run(torch.optim.Adam, SHAPES, 5)
+    extra, extra_ref = _params([(64, 8)], seed=9), _params([(64, 8)], seed=9)
+    flat.add_param_group({"params": extra})
+    ref.add_param_group({"params": extra_ref})
+    for t in range(5, 12):
+        _grads(params + extra, t)
+        _grads(p_ref + extra_ref, t)
+        flat.step()
+        ref.step()
+    assert _same(params + extra, p_ref + extra_ref)
+    assert flat._flat is not None and len(flat._flat) == 2
