@@ -51,7 +51,8 @@ class HeuristicPolicy:
     """Rotate the bend towards the next branch on the route (or away from a wrong one), then push.
 
     In a wrong vessel it pulls back to the junction; in the target vessel it pushes the remaining
-    arc length. ``env`` must be (or wrap) a :class:`BifurcationNavEnv`.
+    arc length (pulls it back from beyond the target's window). ``env`` must be (or wrap) a
+    :class:`BifurcationNavEnv`.
     """
 
     def __init__(self, env):
@@ -75,6 +76,9 @@ class HeuristicPolicy:
             back = (arc - exit_arc + CLEARANCE_MM) / slip
             return _action(-back / c.max_translation_mm, 0.0)
         target = phantom.target
+        if vessel == target.vessel and arc > target.arc_mm + target.tolerance_mm:
+            # past the target's window (a push of someone else's carried it there): back to it
+            return _action(-(arc - target.arc_mm) / slip / c.max_translation_mm, 0.0)
         if vessel == target.vessel and not self._junctions_ahead(vessel, arc, target.arc_mm):
             push = gentle_push(env, target.arc_mm - arc) / slip
             return _action(push / c.max_translation_mm, 0.0)

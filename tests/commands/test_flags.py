@@ -112,6 +112,15 @@ def test_record_help_says_episodes_count_from_zero_and_the_frames_default():
     assert "(default: training)" in " ".join(text.split())
 
 
+def test_record_quiet_shows_no_progress_and_still_prints_its_line(tmp_path, capsys):
+    out = tmp_path / "rec"
+    argv = ["record", "--policy", "heuristic", "--episodes", "1", "--frames", "none"]
+    assert main([*argv, "--frame-every", "0", "--out", str(out), "--quiet"]) == 0
+    captured = capsys.readouterr()
+    assert "recorded 1 episodes" in captured.out
+    assert "record:" not in captured.err and "ep/s" not in captured.err
+
+
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
