@@ -5,9 +5,9 @@
     cathlog record --policy heuristic --episodes 20 --phantom renal --seed 0 --out recordings/r
 
 writes ``OUT/run.mcap`` (or ``OUT/run-NNNNN.mcap`` with ``--episodes-per-file``) and
-``OUT/record-config.json``, shows progress (``--quiet``: none), and ends with one line: episodes, success rate,
-file size, path. Episodes count from 0; episode ``i`` is reset with seed ``seed + i``, as in
-``cathlog sim``. The session itself is :mod:`cathlog.record.session`.
+``OUT/record-config.json``, shows progress (``--quiet``: none), and ends with one line:
+episodes, success rate, file size, path. Episodes count from 0; episode ``i`` is reset with
+seed ``seed + i``, as in ``cathlog sim``. The session itself is :mod:`cathlog.record.session`.
 """
 
 from __future__ import annotations

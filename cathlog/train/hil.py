@@ -122,6 +122,10 @@ class CathlogHilSAC(CathlogSAC):
         settings = getattr(self, "hil", None)
         if settings is not None and settings.override_reward is not None:
             for i, info in enumerate(infos):
+                if info.get("takeover") == "pull":
+                    # a pull fails nothing (it spends steps): labelled as a failure it taught
+                    # "never pull", off the route too, and cost the way back (docs/learning.md)
+                    continue
                 if info.get(K.INFO_IS_INTERVENTION) and K.INFO_POLICY_ACTION in info:
                     # RLIF: the proposal the expert stopped ends the "episode" it would have
                     # led to, with the penalty of a failure

@@ -164,6 +164,12 @@ def test_an_overridden_proposal_is_stored_as_a_failure_beside_the_expert_step():
         buf, proposal[None], np.zeros((1, 12)), np.zeros(1), np.array([False]), [policy]
     )
     assert buf.pos == 3
+    # a pull taken over (hil_pull_limit) is no failure: only the expert's step is stored
+    pull = {**info, K.INFO_POLICY_ACTION: np.array([-0.8, 0.0], np.float32), "takeover": "pull"}
+    model._store_transition(
+        buf, proposal[None], np.zeros((1, 12)), np.array([3.0]), np.array([False]), [pull]
+    )
+    assert buf.pos == 4 and buf.interventions[3, 0] and buf.rewards[3, 0] == 3.0
 
 
 def test_the_q_filtered_bc_step_moves_the_actor_towards_the_expert_where_q_agrees():
