@@ -62,7 +62,6 @@ def check_expert(expert: str, flag: str = "--expert") -> None:
 
 DEMO_SOURCES = ("interventions", "interventions+data")  # sac-hil's second buffer
 HIL_EXPERTS = ("heuristic", "fuzzy")  # sac-hil's selective expert
-PRACTICE_RULES = ("junction", "overshoot")  # the expert's rules a practice episode may waive
 
 
 def frame_config(frames: str, every: int):
@@ -213,16 +212,6 @@ class TrainConfig:
     # policy practises the way back, which it never sees when every crossing is guarded
     # (docs/learning.md); 0: every crossing guarded
     hil_practice: float = 0.0
-    # which of the expert's rules a practice episode waives (comma-separated): "junction" (a
-    # wrong crossing passes) and "overshoot" (a push past the target's window passes, once: the
-    # push back from beyond the window is still the expert's); the push deeper into a wrong way
-    # is never waived
-    hil_practice_rules: str = "junction"
-    # the single-step expert also takes a pull of more than this share of a full pull while
-    # the way ahead on the route is open (the pull collapse of docs/learning.md: a policy that
-    # pulls until the time limit never meets the expert at a junction); null: pulls are the
-    # policy's
-    hil_pull_limit: float | None = None
     # the stopped proposal is stored as (s, a_proposed, this reward, terminal); null: not
     hil_override_reward: float | None = -150.0
     hil_demo_fraction: float = 0.5  # share of every batch drawn from the expert's transitions
@@ -333,16 +322,6 @@ class TrainConfig:
         check_expert(self.expert)
         if not 0.0 <= self.hil_practice <= 1.0:
             raise ConfigError(f"{_flag('hil_practice')} must be in [0, 1], got {self.hil_practice}")
-        rules = [r.strip() for r in self.hil_practice_rules.split(",")]
-        if not rules or any(r not in PRACTICE_RULES for r in rules):
-            raise ConfigError(
-                f"{_flag('hil_practice_rules')} must be a comma-separated list of "
-                f"{', '.join(PRACTICE_RULES)}, got {self.hil_practice_rules!r}"
-            )
-        if self.hil_pull_limit is not None and not 0.0 <= self.hil_pull_limit < 1.0:
-            raise ConfigError(
-                f"{_flag('hil_pull_limit')} must be in [0, 1) or null, got {self.hil_pull_limit}"
-            )
         if not 0.0 <= self.hil_demo_fraction < 1.0:
             raise ConfigError(
                 f"{_flag('hil_demo_fraction')} must be in [0, 1), got {self.hil_demo_fraction}"

@@ -278,8 +278,6 @@ def make_train_env(
             config.hil_start,
             config.hil_gate_margin,
             practice=config.hil_practice,
-            practice_rules=config.hil_practice_rules,
-            pull_limit=config.hil_pull_limit,
             seed=config.seed,
         )
     elif with_expert:

@@ -122,10 +122,6 @@ class CathlogHilSAC(CathlogSAC):
         settings = getattr(self, "hil", None)
         if settings is not None and settings.override_reward is not None:
             for i, info in enumerate(infos):
-                if info.get("takeover") == "pull":
-                    # a pull fails nothing (it spends steps): labelled as a failure it taught
-                    # "never pull", off the route too, and cost the way back (docs/learning.md)
-                    continue
                 if info.get(K.INFO_IS_INTERVENTION) and K.INFO_POLICY_ACTION in info:
                     # RLIF: the proposal the expert stopped ends the "episode" it would have
                     # led to, with the penalty of a failure
@@ -175,9 +171,7 @@ def q_filtered_bc_step(model: Any, demos: ReplayBufferSamples, weight: float) ->
 # --- the selective expert that takes single steps -------------------------------------------
 
 
-def proposal_fails(
-    base, action: np.ndarray, margin: float = 0.05, pull_limit: float | None = None
-) -> str:
+def proposal_fails(base, action: np.ndarray, margin: float = 0.05) -> str:
     """Why the policy's proposed step would fail ("" when it would not), judged with the
     simulator's own noise-free rules (the expert is privileged, as the scripted oracle):
 
@@ -187,27 +181,15 @@ def proposal_fails(
     * ``"overshoot"``: in the target vessel, the push carries the tip past the target's
       tolerance window;
     * ``"deeper"``: it pushes on in a vessel off the route, or past the point where the
-      route leaves the tip's vessel (the way back only gets longer);
-    * ``"pull"`` (only with ``pull_limit``, the action's share of a full pull): it pulls back
-      by more than ``pull_limit`` while the tip is on the route, short of where the route
-      leaves its vessel and short of the target's window (the way ahead is open: a pull only
-      spends steps; the heuristic expert never pulls there).
+      route leaves the tip's vessel (the way back only gets longer).
     """
 
     sim, c, phantom = base.sim, base.config, base.phantom
     a = np.clip(np.asarray(action, dtype=float).reshape(-1), -1.0, 1.0)
     push = float(a[0]) * c.max_translation_mm * sim.config.slip_factor
     vessel, arc = sim.tip_vessel, sim.tip_arc
-    target = phantom.target
     if push <= 0.0:
-        if pull_limit is None or float(a[0]) >= -pull_limit or vessel not in phantom.route():
-            return ""
-        exit_arc = route_exit_mm(base)
-        if exit_arc is not None and arc > exit_arc:
-            return ""
-        if vessel == target.vessel and arc > target.arc_mm + target.tolerance_mm:
-            return ""
-        return "pull"
+        return ""
     if vessel not in phantom.route():
         return "deeper"
     exit_arc = route_exit_mm(base)
@@ -217,6 +199,7 @@ def proposal_fails(
     for b, enter in junctions_ahead(base, vessel, arc, arc + push):
         if junction_margin(base, b, enter, tip) < margin:
             return "junction"
+    target = phantom.target
     if vessel == target.vessel and arc + push > target.arc_mm + target.tolerance_mm:
         return "overshoot"
     return ""
@@ -247,8 +230,6 @@ class SelectiveTakeover(gym.Wrapper):
         expert: Any = None,
         *,
         practice: float = 0.0,
-        practice_rules: str = "junction",
-        pull_limit: float | None = None,
         seed: int = 0,
     ):
         super().__init__(env)
@@ -256,16 +237,14 @@ class SelectiveTakeover(gym.Wrapper):
         self.clock, self.start, self.margin = clock, start, margin
         self.expert = expert or HeuristicPolicy(env)
         self.practice, self.seed = practice, seed
-        self.waives = frozenset(r.strip() for r in practice_rules.split(","))
-        self.pull_limit = pull_limit
         self._episode, self._watch_junctions = -1, True
 
     def watches_junctions(self, episode: int) -> bool:
-        """Whether the expert applies every rule in ``episode``: in a share ``practice`` of the
-        episodes it waives those of ``practice_rules`` (drawn per episode from a generator
-        seeded with (seed, episode): a run stays a pure function of its config, and a resumed
-        one too), so the policy enters a wrong way or passes the target and the expert shows
-        the way back ("deeper" is still stopped: the expert's step pulls back)."""
+        """Whether the expert stops a wrong junction crossing in ``episode``: in a share
+        ``practice`` of the episodes it does not (drawn per episode from a generator seeded with
+        (seed, episode): a run stays a pure function of its config, and a resumed one too), so
+        the policy enters a wrong way and the expert shows the way back ("deeper" is still
+        stopped: the expert's step pulls back)."""
         if self.practice <= 0.0:
             return True
         if episode != self._episode:
@@ -281,15 +260,9 @@ class SelectiveTakeover(gym.Wrapper):
         proposal = np.asarray(action, dtype=np.float32).copy()
         why = ""
         if self.clock.episode >= self.start:
-            base = self.env.unwrapped
-            why = proposal_fails(base, proposal, self.margin, self.pull_limit)
-            if why in self.waives and not self.watches_junctions(self.clock.episode):
-                # an overshoot is waived only from short of the window: the push on from
-                # beyond it is the way deeper, which stays the expert's to stop
-                target = base.phantom.target
-                beyond = base.sim.tip_arc > target.arc_mm + target.tolerance_mm
-                if why == "junction" or not beyond:
-                    why = ""
+            why = proposal_fails(self.env.unwrapped, proposal, self.margin)
+            if why == "junction" and not self.watches_junctions(self.clock.episode):
+                why = ""
         executed = self.expert.act(None) if why else proposal
         obs, reward, terminated, truncated, info = self.env.step(executed)
         info[K.INFO_IS_INTERVENTION] = bool(why)

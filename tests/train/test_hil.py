@@ -164,12 +164,6 @@ def test_an_overridden_proposal_is_stored_as_a_failure_beside_the_expert_step():
         buf, proposal[None], np.zeros((1, 12)), np.zeros(1), np.array([False]), [policy]
     )
     assert buf.pos == 3
-    # a pull taken over (hil_pull_limit) is no failure: only the expert's step is stored
-    pull = {**info, K.INFO_POLICY_ACTION: np.array([-0.8, 0.0], np.float32), "takeover": "pull"}
-    model._store_transition(
-        buf, proposal[None], np.zeros((1, 12)), np.array([3.0]), np.array([False]), [pull]
-    )
-    assert buf.pos == 4 and buf.interventions[3, 0] and buf.rewards[3, 0] == 3.0
 
 
 def test_the_q_filtered_bc_step_moves_the_actor_towards_the_expert_where_q_agrees():
@@ -304,79 +298,6 @@ def test_in_practice_episodes_a_wrong_crossing_passes_and_only_the_way_deeper_is
     assert info[K.INFO_EXECUTED_ACTION][0] < 0  # the expert's step pulls back
 
 
-def _short_of_the_target(env):
-    """Drive the tiny env with the heuristic into the target vessel, then on until the target
-    is ~6 mm ahead; returns the full push in mm."""
-    from cathlog.control.policies import HeuristicPolicy
-
-    env.reset(seed=1)
-    heuristic = HeuristicPolicy(env)
-    target = env.phantom.target
-    while env.sim.tip_vessel != target.vessel:
-        _, _, terminated, truncated, _ = env.step(heuristic.act(None))
-        assert not (terminated or truncated)
-    full = env.config.max_translation_mm * env.sim.config.slip_factor
-    while target.arc_mm - env.sim.tip_arc > 8.0:
-        step = min(1.0, (target.arc_mm - env.sim.tip_arc - 6.0) / full)
-        env.step(np.array([step, 0.0]))
-    return full
-
-
-def test_practice_may_waive_the_overshoot_once_and_the_way_back_is_the_experts(tmp_path):
-    """hil_practice_rules=overshoot: in a practice episode the push past the target's window
-    is the policy's; from beyond the window a push on is stopped and the expert pulls back."""
-    from cathlog.sim.env import BifurcationNavEnv
-    from cathlog.train.hil import SelectiveTakeover, proposal_fails
-    from cathlog.train.schedule import TrainClock
-    from tests.train.conftest import TINY_ENV
-
-    env = BifurcationNavEnv(TINY_ENV)
-    target = env.phantom.target
-    clock = TrainClock(episode=0)
-    _short_of_the_target(env)
-    guarded = SelectiveTakeover(env, clock, practice=1.0)  # waives junctions only
-    _, _, _, _, info = guarded.step(np.array([1.0, 0.0], np.float32))
-    assert info["takeover"] == "overshoot"
-    _short_of_the_target(env)
-    practice = SelectiveTakeover(env, clock, practice=1.0, practice_rules="junction,overshoot")
-    assert proposal_fails(env, np.array([1.0, 0.0])) == "overshoot"
-    _, _, terminated, _, info = practice.step(np.array([1.0, 0.0], np.float32))
-    assert not info[K.INFO_IS_INTERVENTION] and not terminated
-    assert env.sim.tip_arc > target.arc_mm + target.tolerance_mm  # past the window
-    _, _, _, _, info = practice.step(np.array([0.5, 0.0], np.float32))
-    assert info[K.INFO_IS_INTERVENTION] and info["takeover"] == "overshoot"
-    assert info[K.INFO_EXECUTED_ACTION][0] < 0  # the expert's step pulls back
-    with pytest.raises(ConfigError, match="hil_practice_rules"):
-        tiny_config(tmp_path, "sac-hil", hil_practice_rules="junction,anything")
-
-
-def test_with_a_pull_limit_a_pull_on_the_open_route_is_the_experts(tmp_path):
-    """hil_pull_limit: a pull of more than that share on the route, short of where it leaves
-    the vessel, is taken over (the expert pushes on); a small pull, or any pull off the route
-    or beyond the target, is the policy's; without the limit no pull is taken."""
-    from cathlog.sim.env import BifurcationNavEnv
-    from cathlog.train.hil import SelectiveTakeover, proposal_fails
-    from cathlog.train.schedule import TrainClock
-    from tests.train.conftest import TINY_ENV
-
-    env = BifurcationNavEnv(TINY_ENV)
-    env.reset(seed=1)
-    env.step(np.array([0.5, 0.0], np.float32))
-    assert env.sim.tip_vessel in env.phantom.route()
-    assert proposal_fails(env, np.array([-0.5, 0.0])) == ""  # no limit: pulls are the policy's
-    assert proposal_fails(env, np.array([-0.5, 0.0]), pull_limit=0.1) == "pull"
-    assert proposal_fails(env, np.array([-0.05, 0.3]), pull_limit=0.1) == ""
-    wrapped = SelectiveTakeover(env, TrainClock(episode=0), pull_limit=0.1)
-    depth = env.sim.state.depth
-    _, _, _, _, info = wrapped.step(np.array([-0.8, 0.0], np.float32))
-    assert info[K.INFO_IS_INTERVENTION] and info["takeover"] == "pull"
-    assert info[K.INFO_EXECUTED_ACTION][0] >= 0 and env.sim.state.depth >= depth
-    env.sim.state.segments[-1].vessel = "iliac_l"  # off the route: the way back is a pull
-    assert proposal_fails(env, np.array([-0.5, 0.0]), pull_limit=0.1) == ""
-    with pytest.raises(ConfigError, match="hil_pull_limit"):
-        tiny_config(tmp_path, "sac-hil", hil_pull_limit=1.0)
-
-
 def test_pushing_past_the_target_or_deeper_off_the_route_fails():
     from cathlog.control.policies import HeuristicPolicy
     from cathlog.sim.env import BifurcationNavEnv
@@ -401,6 +322,15 @@ def test_pushing_past_the_target_or_deeper_off_the_route_fails():
     assert proposal_fails(env, np.array([1.0, 0.0])) == "overshoot"
     exact = to_go / full
     assert proposal_fails(env, np.array([min(exact, 1.0), 0.0])) == ""
+    # a push past the window (nothing guards the bare env): the heuristic expert pulls back
+    # to the target, where it used to push 0 until the time limit
+    _, _, terminated, _, _ = env.step(np.array([1.0, 0.0]))
+    assert not terminated and env.sim.tip_arc > target.arc_mm + target.tolerance_mm
+    back = heuristic.act(None)
+    assert back[0] < 0 and back[1] == 0
+    _, _, terminated, _, info = env.step(back)
+    assert abs(env.sim.tip_arc - target.arc_mm) <= target.tolerance_mm
+    assert terminated and info[K.INFO_IS_SUCCESS]
     # off the route: any push deeper fails, pulling back does not
     env.reset(seed=1)
     env.sim.state.segments[-1].vessel = "iliac_l"
