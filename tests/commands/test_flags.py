@@ -23,7 +23,7 @@ FLAGS = {
     "vision eval": "--frames --no-roi --noise-scale --seed --segmenter",
     "record": "--bifurcation-error --compression --episodes --episodes-per-file --expert --fast "
     "--frame-every --frames --jpeg-quality --key-quality --no-key-frames --observation --out "
-    "--overwrite --phantom --png-level --policy --seed --video-crf --video-preset",
+    "--overwrite --phantom --png-level --policy --quiet --seed --video-crf --video-preset",
     "recover": "--out/-o --overwrite file",
     "convert": "--fps --image-scale --images --out --overwrite --quiet --recover --repo-id "
     "--select sources",
