@@ -212,6 +212,11 @@ class TrainConfig:
     # policy practises the way back, which it never sees when every crossing is guarded
     # (docs/learning.md); 0: every crossing guarded
     hil_practice: float = 0.0
+    # the share of episodes from hil_alone_from on that the policy plays alone (the expert
+    # watches nothing, as in the evaluation): it meets its own mistakes once it is competent;
+    # 0: the expert watches every episode
+    hil_alone: float = 0.0
+    hil_alone_from: int = 150
     # the stopped proposal is stored as (s, a_proposed, this reward, terminal); null: not
     hil_override_reward: float | None = -150.0
     hil_demo_fraction: float = 0.5  # share of every batch drawn from the expert's transitions
@@ -293,6 +298,7 @@ class TrainConfig:
             "reward_scale",
             "hil_bc_weight",
             "hil_start",
+            "hil_alone_from",
         )
         for name in non_negative:
             if getattr(self, name) < 0:
@@ -322,6 +328,8 @@ class TrainConfig:
         check_expert(self.expert)
         if not 0.0 <= self.hil_practice <= 1.0:
             raise ConfigError(f"{_flag('hil_practice')} must be in [0, 1], got {self.hil_practice}")
+        if not 0.0 <= self.hil_alone <= 1.0:
+            raise ConfigError(f"{_flag('hil_alone')} must be in [0, 1], got {self.hil_alone}")
         if not 0.0 <= self.hil_demo_fraction < 1.0:
             raise ConfigError(
                 f"{_flag('hil_demo_fraction')} must be in [0, 1), got {self.hil_demo_fraction}"

@@ -278,6 +278,8 @@ def make_train_env(
             config.hil_start,
             config.hil_gate_margin,
             practice=config.hil_practice,
+            alone=config.hil_alone,
+            alone_from=config.hil_alone_from,
             seed=config.seed,
         )
     elif with_expert:

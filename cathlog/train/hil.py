@@ -230,6 +230,8 @@ class SelectiveTakeover(gym.Wrapper):
         expert: Any = None,
         *,
         practice: float = 0.0,
+        alone: float = 0.0,
+        alone_from: int = 0,
         seed: int = 0,
     ):
         super().__init__(env)
@@ -237,7 +239,16 @@ class SelectiveTakeover(gym.Wrapper):
         self.clock, self.start, self.margin = clock, start, margin
         self.expert = expert or HeuristicPolicy(env)
         self.practice, self.seed = practice, seed
+        self.alone, self.alone_from = alone, alone_from
         self._episode, self._watch_junctions = -1, True
+
+    def leaves_alone(self, episode: int) -> bool:
+        """Whether ``episode`` is one the policy plays alone (the expert watches nothing, as in
+        the evaluation): from episode ``alone_from`` on, a share ``alone`` of the episodes,
+        drawn per episode from (seed, episode) as the practice episodes are."""
+        if self.alone <= 0.0 or episode < self.alone_from:
+            return False
+        return bool(np.random.default_rng([self.seed, episode, 0xA10E]).random() < self.alone)
 
     def watches_junctions(self, episode: int) -> bool:
         """Whether the expert stops a wrong junction crossing in ``episode``: in a share
@@ -259,9 +270,10 @@ class SelectiveTakeover(gym.Wrapper):
     def step(self, action):
         proposal = np.asarray(action, dtype=np.float32).copy()
         why = ""
-        if self.clock.episode >= self.start:
+        episode = self.clock.episode
+        if episode >= self.start and not self.leaves_alone(episode):
             why = proposal_fails(self.env.unwrapped, proposal, self.margin)
-            if why == "junction" and not self.watches_junctions(self.clock.episode):
+            if why == "junction" and not self.watches_junctions(episode):
                 why = ""
         executed = self.expert.act(None) if why else proposal
         obs, reward, terminated, truncated, info = self.env.step(executed)

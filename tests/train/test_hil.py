@@ -298,6 +298,40 @@ def test_in_practice_episodes_a_wrong_crossing_passes_and_only_the_way_deeper_is
     assert info[K.INFO_EXECUTED_ACTION][0] < 0  # the expert's step pulls back
 
 
+def test_from_hil_alone_from_a_share_of_the_episodes_is_the_policys_alone(tmp_path):
+    """hil_alone: from hil_alone_from on, in that share of the episodes (drawn per episode
+    from the seed) the expert watches nothing; before it, and in the other episodes, it
+    stops the failing push as always."""
+    from cathlog.train.hil import SelectiveTakeover, proposal_fails
+    from cathlog.train.schedule import TrainClock
+
+    env, _ = _at_junction()
+    bad = next(r for r in np.linspace(-1, 1, 41) if proposal_fails(env, np.array([1.0, r])))
+    clock = TrainClock(episode=0)
+    half = SelectiveTakeover(env, clock, alone=0.5, alone_from=10, seed=3)
+    draws = [half.leaves_alone(e) for e in range(200)]
+    assert not any(draws[:10]) and 60 < sum(draws[10:]) < 130
+    assert draws == [
+        SelectiveTakeover(env, clock, alone=0.5, alone_from=10, seed=3).leaves_alone(e)
+        for e in range(200)
+    ]  # a pure function of (seed, episode)
+    assert not any(SelectiveTakeover(env, clock).leaves_alone(e) for e in range(50))
+    clock.episode = next(e for e, alone in enumerate(draws) if alone)
+    wrapped = SelectiveTakeover(env, clock, alone=0.5, alone_from=10, seed=3)
+    _, _, _, _, info = wrapped.step(np.array([1.0, bad], np.float32))
+    assert not info[K.INFO_IS_INTERVENTION]  # the wrong crossing was the policy's
+    assert env.sim.tip_vessel not in env.phantom.route()
+    _, _, _, _, info = wrapped.step(np.array([1.0, 0.0], np.float32))
+    assert not info[K.INFO_IS_INTERVENTION]  # and so is the push deeper
+    env, _ = _at_junction()
+    clock.episode = next(e for e, alone in enumerate(draws) if e >= 10 and not alone)
+    wrapped = SelectiveTakeover(env, clock, alone=0.5, alone_from=10, seed=3)
+    _, _, _, _, info = wrapped.step(np.array([1.0, bad], np.float32))
+    assert info[K.INFO_IS_INTERVENTION] and info["takeover"] == "junction"
+    with pytest.raises(ConfigError, match="hil_alone"):
+        tiny_config(tmp_path, "sac-hil", hil_alone=1.5)
+
+
 def test_pushing_past_the_target_or_deeper_off_the_route_fails():
     from cathlog.control.policies import HeuristicPolicy
     from cathlog.sim.env import BifurcationNavEnv
