@@ -23,8 +23,6 @@ import time
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
 
-GAIL = ("gail", "-pre")  # configurations that read the expert dataset
-
 
 def seeds_of(text: str) -> list[int]:
     """``1009-1014`` or ``1000,1003``."""
@@ -44,9 +42,7 @@ def commands(args: argparse.Namespace, seed: int) -> tuple[Path, list[list[str]]
         "--frames", "none", "--frame-every", "0", "--checkpoint-every", "0",
         "--out", str(out), "--overwrite", "--quiet",
     ]  # fmt: skip
-    if any(g in args.algo for g in GAIL):
-        if not args.expert_data:
-            sys.exit(f"--algo {args.algo} reads the expert dataset: pass --expert-data DIR")
+    if args.expert_data:
         train += ["--expert-data", str(args.expert_data)]
     for kv in args.set:
         train += ["--set", kv]
@@ -92,6 +88,15 @@ def main() -> None:
     args = ap.parse_args()
     if any(s < 1000 for s in args.seeds):
         sys.exit("--seeds: tune on seeds >= 1000; 0-9 are the study's (docs/learning.md)")
+    from cathlog.errors import CathlogError
+    from cathlog.train import get_algorithm
+
+    try:
+        spec = get_algorithm(args.algo)
+    except CathlogError as err:
+        sys.exit(str(err))
+    if spec.needs_expert_data and not args.expert_data:
+        sys.exit(f"--algo {args.algo} reads the expert dataset: pass --expert-data DIR")
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
     children: set = set()
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(128 + signal.SIGTERM))

@@ -240,28 +240,34 @@ class SelectiveTakeover(gym.Wrapper):
         self.expert = expert or HeuristicPolicy(env)
         self.practice, self.seed = practice, seed
         self.alone, self.alone_from = alone, alone_from
-        self._episode, self._watch_junctions = -1, True
+        self._draws: dict[int, float] = {}  # salt -> this episode's draw
+        self._episode = -1
+
+    def _draw(self, episode: int, salt: int) -> float:
+        """A uniform draw of ``episode`` from a generator seeded with (seed, episode, salt): a
+        run stays a pure function of its config, and a resumed one too; computed once per
+        episode and salt."""
+        if episode != self._episode:
+            self._episode, self._draws = episode, {}
+        if salt not in self._draws:
+            self._draws[salt] = np.random.default_rng([self.seed, episode, salt]).random()
+        return self._draws[salt]
 
     def leaves_alone(self, episode: int) -> bool:
         """Whether ``episode`` is one the policy plays alone (the expert watches nothing, as in
-        the evaluation): from episode ``alone_from`` on, a share ``alone`` of the episodes,
-        drawn per episode from (seed, episode) as the practice episodes are."""
+        the evaluation): from episode ``alone_from`` on, a share ``alone`` of the episodes."""
         if self.alone <= 0.0 or episode < self.alone_from:
             return False
-        return bool(np.random.default_rng([self.seed, episode, 0xA10E]).random() < self.alone)
+        return self._draw(episode, 0xA10E) < self.alone
 
     def watches_junctions(self, episode: int) -> bool:
         """Whether the expert stops a wrong junction crossing in ``episode``: in a share
-        ``practice`` of the episodes it does not (drawn per episode from a generator seeded with
-        (seed, episode): a run stays a pure function of its config, and a resumed one too), so
-        the policy enters a wrong way and the expert shows the way back ("deeper" is still
+        ``practice`` of the episodes it does not (drawn per episode, :meth:`_draw`), so the
+        policy enters a wrong way and the expert shows the way back ("deeper" is still
         stopped: the expert's step pulls back)."""
         if self.practice <= 0.0:
             return True
-        if episode != self._episode:
-            draw = np.random.default_rng([self.seed, episode, 0x4A11]).random()
-            self._episode, self._watch_junctions = episode, bool(draw >= self.practice)
-        return self._watch_junctions
+        return self._draw(episode, 0x4A11) >= self.practice
 
     def reset(self, **kwargs):
         self.expert.reset()
