@@ -73,6 +73,8 @@ FINAL_NAME = "final.zip"
 _POLICY_MODULES = {
     "stable_baselines3.sac.policies": "sac",
     "stable_baselines3.td3.policies": "td3",
+    # cathlog's policies (critic_layer_norm); SAC and TD3 both: the learner from the metadata
+    "cathlog.train.learners": "",
 }
 # every key SB3 2.x writes into ``data`` for SAC and TD3 (``model.save``); nothing else passes
 DATA_KEYS = frozenset(
@@ -109,7 +111,10 @@ _CONTAINER_KEYS = frozenset(
         "critic_batch_norm_stats_target",
     }
 )
-_POLICY_KWARGS = ("net_arch", "use_sde", "log_std_init", "n_critics", "share_features_extractor")
+_POLICY_KWARGS = (
+    *("net_arch", "use_sde", "log_std_init", "n_critics", "share_features_extractor"),
+    "critic_layer_norm",  # cathlog.train.learners' policies
+)
 _NUMBER = re.compile(r"[-+]?(?:inf|nan|\d+\.?\d*(?:[eE][-+]?\d+)?|\.\d+(?:[eE][-+]?\d+)?)")
 
 
@@ -470,13 +475,14 @@ def safe_objects(path: Path, data: dict[str, Any], learner: str) -> dict[str, An
     from stable_baselines3.common.buffers import ReplayBuffer
     from stable_baselines3.common.type_aliases import TrainFreq, TrainFrequencyUnit
     from stable_baselines3.common.utils import ConstantSchedule, FloatSchedule
-    from stable_baselines3.sac.policies import SACPolicy
-    from stable_baselines3.td3.policies import TD3Policy
+
+    # SB3's SACPolicy / TD3Policy, which also build a layer-normed critic (critic_layer_norm)
+    from cathlog.train.learners import POLICY_CLASSES
 
     lr = data.get("learning_rate")
     lr = float(lr) if isinstance(lr, int | float) else 0.0  # inference only: never stepped
     custom: dict[str, Any] = {
-        "policy_class": {"sac": SACPolicy, "td3": TD3Policy}[learner],
+        "policy_class": POLICY_CLASSES[learner],
         "lr_schedule": FloatSchedule(ConstantSchedule(lr)),
         "train_freq": TrainFreq(1, TrainFrequencyUnit.STEP),
         "replay_buffer_class": ReplayBuffer,
@@ -551,13 +557,7 @@ def _policy_kwargs(path: Path, entry: dict[str, Any]) -> dict[str, Any]:
             if name not in _ACTIVATIONS:
                 raise CheckpointError(f"{path}: policy_kwargs.activation_fn {value!r} unknown")
             out[key] = getattr(nn, name)
-        elif key in (
-            "net_arch",
-            "use_sde",
-            "log_std_init",
-            "n_critics",
-            "share_features_extractor",
-        ):
+        elif key in _POLICY_KWARGS:
             out[key] = value
         else:
             raise CheckpointError(

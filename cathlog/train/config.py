@@ -135,6 +135,9 @@ class TrainConfig:
     buffer_size: int = 100_000  # transitions; a 300-episode run has at most 6,000
     learning_starts: int = 100  # env steps of uniform random actions before learning
     gradient_steps: int = 1  # gradient steps per env step
+    # LayerNorm after every hidden layer of the critics (RLPD, DroQ: what keeps several
+    # gradient steps per env step stable; cathlog.train.learners.CathlogSACPolicy)
+    critic_layer_norm: bool = False
     gamma: float = 0.99
     tau: float = 0.005
     td3_noise_std: float = 0.1  # TD3's Gaussian action noise (SB3's default is none)

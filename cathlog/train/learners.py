@@ -23,6 +23,10 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 from stable_baselines3 import SAC, TD3
+from stable_baselines3.common.torch_layers import create_mlp
+from stable_baselines3.sac.policies import SACPolicy
+from stable_baselines3.td3.policies import TD3Policy
+from torch import nn
 
 from cathlog import constants as K
 from cathlog.train.expert_data import ExpertData
@@ -77,6 +81,56 @@ class CathlogTD3(_CathlogLearner, TD3):
 
 
 LEARNER_CLASSES: dict[str, type] = {"sac": CathlogSAC, "td3": CathlogTD3}
+
+
+class _NormedCritic:
+    """SB3's policy with ``critic_layer_norm``: the critic's (and its target's) Q networks get a
+    LayerNorm after every hidden linear layer, before the activation (RLPD, DroQ: what keeps
+    many gradient steps per env step stable). False builds SB3's own networks unchanged; the
+    actor is SB3's either way. A mixin placed before the SB3 policy class."""
+
+    critic_layer_norm: bool
+
+    def __init__(self, *args, critic_layer_norm: bool = False, **kwargs):
+        self.critic_layer_norm = bool(critic_layer_norm)  # before SB3's _build reads it
+        super().__init__(*args, **kwargs)  # type: ignore[call-arg]
+
+    def make_critic(self, features_extractor=None):
+        critic = super().make_critic(features_extractor)  # type: ignore[misc]
+        if not self.critic_layer_norm:
+            return critic
+        first = critic.q_networks[0][0]  # the first Linear: features + action in
+        kwargs = self.critic_kwargs  # type: ignore[attr-defined]
+        for idx in range(critic.n_critics):
+            layers = create_mlp(
+                first.in_features,
+                1,
+                list(kwargs["net_arch"]),
+                kwargs["activation_fn"],
+                post_linear_modules=[nn.LayerNorm],
+            )
+            q_net = nn.Sequential(*layers).to(self.device)  # type: ignore[attr-defined]
+            critic.add_module(f"qf{idx}", q_net)  # replaces SB3's qf{idx}
+            critic.q_networks[idx] = q_net
+        return critic
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()  # type: ignore[misc]
+        data["critic_layer_norm"] = self.critic_layer_norm
+        return data
+
+
+class CathlogSACPolicy(_NormedCritic, SACPolicy):
+    """SB3's SAC policy, its critic optionally layer-normed (``TrainConfig.critic_layer_norm``)."""
+
+
+class CathlogTD3Policy(_NormedCritic, TD3Policy):
+    """SB3's TD3 policy, its critic optionally layer-normed (``TrainConfig.critic_layer_norm``)."""
+
+
+# what a checkpoint's policy is rebuilt as (cathlog.train.checkpoint); with
+# critic_layer_norm false each builds exactly SB3's own network
+POLICY_CLASSES: dict[str, type] = {"sac": CathlogSACPolicy, "td3": CathlogTD3Policy}
 
 
 def behaviour_clone(

@@ -160,7 +160,7 @@ def build_model(config: TrainConfig, env, expert: ExpertData | None, clock: Trai
     from cathlog.train.discriminator import Discriminator
     from cathlog.train.gail import GailTrainer
     from cathlog.train.hil import CathlogHilSAC, HilReplayBuffer, HilSettings
-    from cathlog.train.learners import LEARNER_CLASSES, TrainerParts
+    from cathlog.train.learners import LEARNER_CLASSES, POLICY_CLASSES, TrainerParts
 
     spec = config.spec
     kwargs: dict[str, Any] = {
@@ -184,8 +184,12 @@ def build_model(config: TrainConfig, env, expert: ExpertData | None, clock: Trai
         kwargs["ent_coef"] = f"auto_{config.ent_coef_init:g}"
     if spec.learner == "td3" and config.td3_noise_std > 0:
         kwargs["action_noise"] = NormalActionNoise(np.zeros(2), np.full(2, config.td3_noise_std))
+    policy: str | type = "MlpPolicy"
+    if config.critic_layer_norm:  # otherwise SB3's own policy, as every run before it
+        policy = POLICY_CLASSES[spec.learner]
+        kwargs["policy_kwargs"]["critic_layer_norm"] = True
     model_class = CathlogHilSAC if spec.hil else LEARNER_CLASSES[spec.learner]
-    model = model_class("MlpPolicy", env, **kwargs)
+    model = model_class(policy, env, **kwargs)
     use_flat_adam(model)
     # SB3's own logger would make an empty folder in the temp dir for every run (configure()
     # with no folder); everything a run reports goes to its recording and episodes.csv

@@ -158,3 +158,32 @@ def test_frames_none_records_no_frames_and_a_bad_choice_names_the_flag(tmp_path)
         tiny_config(tmp_path, "sac", frames="gif")
     with pytest.raises(ConfigError, match="--bifurcation-error"):
         tiny_config(tmp_path, "sac", bifurcation_error="sometimes")
+
+
+@pytest.mark.parametrize("algo", ["sac", "td3", "sac-hil"])
+def test_critic_layer_norm_normalises_the_critics_and_the_checkpoint_keeps_it(
+    tmp_path, expert, algo
+):
+    import torch
+    from stable_baselines3.sac.policies import SACPolicy
+    from stable_baselines3.td3.policies import TD3Policy
+
+    config = tiny_config(tmp_path, algo, episodes=3, critic_layer_norm=True, gradient_steps=2)
+    result = train(config, expert=expert)
+    ckpt = load_checkpoint(result.out / "checkpoints" / "final.zip")
+    model = ckpt.model
+    for critic in (model.critic, model.critic_target):
+        norms = [m for q in critic.q_networks for m in q if isinstance(m, torch.nn.LayerNorm)]
+        assert len(norms) == critic.n_critics * len(config.net_arch)  # one per hidden layer
+    # trained, not left at LayerNorm's initial weight of ones
+    trained = [m.weight for m in model.critic.q_networks[0] if isinstance(m, torch.nn.LayerNorm)]
+    assert any(not torch.equal(w, torch.ones_like(w)) for w in trained)
+    # without the option a run builds SB3's own critic, as before the option existed
+    plain_run = train(tiny_config(tmp_path / "plain", algo, episodes=1), expert=expert)
+    plain = load_checkpoint(plain_run.out / "checkpoints" / "final.zip")
+    sb3 = SACPolicy if ckpt.info.learner == "sac" else TD3Policy
+    assert isinstance(model.policy, sb3) and isinstance(plain.model.policy, sb3)
+    assert not any(
+        isinstance(m, torch.nn.LayerNorm) for q in plain.model.critic.q_networks for m in q
+    )
+    assert read_info(result.out / "train.mcap").config["train"]["critic_layer_norm"] is True
