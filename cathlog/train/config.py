@@ -134,10 +134,13 @@ class TrainConfig:
     batch_size: int = 256
     buffer_size: int = 100_000  # transitions; a 300-episode run has at most 6,000
     learning_starts: int = 100  # env steps of uniform random actions before learning
-    gradient_steps: int = 1  # gradient steps per env step
-    # LayerNorm after every hidden layer of the critics (RLPD, DroQ: what keeps several
-    # gradient steps per env step stable; cathlog.train.learners.CathlogSACPolicy)
-    critic_layer_norm: bool = False
+    # gradient steps per env step, and a LayerNorm after every hidden layer of the critics
+    # (RLPD, DroQ: what keeps several gradient steps per env step stable;
+    # cathlog.train.learners.CathlogSACPolicy). The shared learner of every configuration:
+    # on tuning seeds, plain sac converged in 3 of 3 runs with both, 1 of 3 with either
+    # alone, 0 of 3 with neither (SB3's 1, plain critics; docs/learning.md section 2)
+    gradient_steps: int = 4
+    critic_layer_norm: bool = True
     gamma: float = 0.99
     tau: float = 0.005
     td3_noise_std: float = 0.1  # TD3's Gaussian action noise (SB3's default is none)
@@ -477,7 +480,16 @@ def train_config_from_dict(data: dict[str, Any]) -> TrainConfig:
     if isinstance(data, dict) and "observation" not in data and isinstance(data.get("env"), dict):
         # saved before TrainConfig.observation: the env's observation is the one it ran with
         data = {**data, "observation": data["env"].get("observation", K.OBS_PAPER12)}
+    if isinstance(data, dict):
+        # fields added with a new default: a config saved before them ran without them, so a
+        # resumed run, an experiment's saved plan and the tools that read old runs keep the
+        # learner it had (SB3's plain critics), not today's default
+        data = {**LEGACY_VALUES, **data}
     return from_dict(TrainConfig, data, where="train config")
+
+
+# the value of a field for a train config saved before the field existed
+LEGACY_VALUES: dict[str, Any] = {"critic_layer_norm": False}
 
 
 def load_train_config(path: str | Path) -> TrainConfig:

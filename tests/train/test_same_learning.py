@@ -57,6 +57,10 @@ def tiny_image_config(out: Path):
         correction_start=1,
         checkpoint_every=0,
         progress=False,
+        # the learner the digests were pinned with (SB3's: one gradient step, plain critics);
+        # the defaults since (4, layer-normed) change learning by design, not the speed work
+        gradient_steps=1,
+        critic_layer_norm=False,
     )
 
 

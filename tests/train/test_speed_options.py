@@ -75,6 +75,7 @@ def test_disc_every_updates_the_discriminator_at_one_step_in_n(tmp_path, expert)
         finally:
             gail.GailTrainer.update, sb3.SAC.train = d_update, learner_train
         counts[every] = seen
-    assert counts[1]["d"] == counts[1]["learner"] > 0  # one D update per learner call
+    steps = config.gradient_steps  # D steps at a due call: disc_updates (1) x gradient steps
+    assert counts[1]["d"] == steps * counts[1]["learner"] > 0  # D at every learner call
     # the first call updates D, then one call in three
-    assert counts[3]["d"] == -(-counts[3]["learner"] // 3) > 0
+    assert counts[3]["d"] == steps * -(-counts[3]["learner"] // 3) > 0

@@ -178,8 +178,9 @@ def test_critic_layer_norm_normalises_the_critics_and_the_checkpoint_keeps_it(
     # trained, not left at LayerNorm's initial weight of ones
     trained = [m.weight for m in model.critic.q_networks[0] if isinstance(m, torch.nn.LayerNorm)]
     assert any(not torch.equal(w, torch.ones_like(w)) for w in trained)
-    # without the option a run builds SB3's own critic, as before the option existed
-    plain_run = train(tiny_config(tmp_path / "plain", algo, episodes=1), expert=expert)
+    # without it a run builds SB3's own critic
+    plain_config = tiny_config(tmp_path / "plain", algo, episodes=1, critic_layer_norm=False)
+    plain_run = train(plain_config, expert=expert)
     plain = load_checkpoint(plain_run.out / "checkpoints" / "final.zip")
     sb3 = SACPolicy if ckpt.info.learner == "sac" else TD3Policy
     assert isinstance(model.policy, sb3) and isinstance(plain.model.policy, sb3)
@@ -187,3 +188,16 @@ def test_critic_layer_norm_normalises_the_critics_and_the_checkpoint_keeps_it(
         isinstance(m, torch.nn.LayerNorm) for q in plain.model.critic.q_networks for m in q
     )
     assert read_info(result.out / "train.mcap").config["train"]["critic_layer_norm"] is True
+
+
+def test_a_config_saved_before_critic_layer_norm_keeps_the_plain_critics(tmp_path):
+    from cathlog.train.config import load_train_config
+
+    config = tiny_config(tmp_path)
+    assert config.critic_layer_norm and config.gradient_steps == 4  # today's shared learner
+    old = config.to_dict()
+    del old["critic_layer_norm"]  # as train-config.json was written before the field
+    (tmp_path / "old.json").write_text(json.dumps(old))
+    assert load_train_config(tmp_path / "old.json").critic_layer_norm is False
+    (tmp_path / "new.json").write_text(json.dumps(config.to_dict()))
+    assert load_train_config(tmp_path / "new.json").critic_layer_norm is True
