@@ -306,6 +306,11 @@ class TrainConfig:
             "hil_start",
             "hil_alone_from",
         )
+        for f in dataclasses.fields(self):  # a JSON --set value of another type ("yes", 1)
+            if f.type == "bool" and not isinstance(getattr(self, f.name), bool):
+                raise ConfigError(
+                    f"{_flag(f.name)} must be true or false, got {getattr(self, f.name)!r}"
+                )
         for name in non_negative:
             if getattr(self, name) < 0:
                 raise ConfigError(f"{_flag(name)} must be >= 0, got {getattr(self, name)}")

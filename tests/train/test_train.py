@@ -201,3 +201,8 @@ def test_a_config_saved_before_critic_layer_norm_keeps_the_plain_critics(tmp_pat
     assert load_train_config(tmp_path / "old.json").critic_layer_norm is False
     (tmp_path / "new.json").write_text(json.dumps(config.to_dict()))
     assert load_train_config(tmp_path / "new.json").critic_layer_norm is True
+    # a value that is not a boolean (--set critic_layer_norm=yes) names the setting
+    with pytest.raises(
+        ConfigError, match=r"critic_layer_norm=\.\.\. must be true or false, got 'yes'"
+    ):
+        tiny_config(tmp_path, critic_layer_norm="yes")
