@@ -115,6 +115,40 @@ _POLICY_KWARGS = (
     *("net_arch", "use_sde", "log_std_init", "n_critics", "share_features_extractor"),
     "critic_layer_norm",  # cathlog.train.learners' policies
 )
+_POLICY_KWARG_TYPES: dict[str, tuple[type, ...]] = {
+    "use_sde": (bool,),
+    "share_features_extractor": (bool,),
+    "critic_layer_norm": (bool,),
+    "n_critics": (int,),
+    "log_std_init": (int, float),
+}
+
+
+def _check_policy_kwargs(path: Path, kwargs: dict[str, Any]) -> None:
+    """The rebuildable policy_kwargs have the types SB3 and cathlog write: a string where a
+    flag belongs would be taken as true, a malformed net_arch fails deep in torch."""
+    for key, kinds in _POLICY_KWARG_TYPES.items():
+        value = kwargs.get(key)
+        wrong = isinstance(value, bool) and bool not in kinds
+        if value is not None and (wrong or not isinstance(value, kinds)):
+            raise CheckpointError(
+                f"{path}: policy_kwargs.{key} is {untrusted.printable(repr(value), 40)}, expected "
+                f"{' or '.join(k.__name__ for k in kinds)}; the checkpoint was altered or damaged"
+            )
+    arch = kwargs.get("net_arch")
+    layers = list(arch.values()) if isinstance(arch, dict) else [arch]
+    if arch is not None and not all(
+        isinstance(a, list)
+        and all(isinstance(n, int) and not isinstance(n, bool) and n > 0 for n in a)
+        for a in layers
+    ):
+        raise CheckpointError(
+            f"{path}: policy_kwargs.net_arch is {untrusted.printable(repr(arch), 60)}, expected "
+            "a list of positive layer widths (or SB3's dict of them); the checkpoint was altered "
+            "or damaged"
+        )
+
+
 _NUMBER = re.compile(r"[-+]?(?:inf|nan|\d+\.?\d*(?:[eE][-+]?\d+)?|\.\d+(?:[eE][-+]?\d+)?)")
 
 
@@ -341,6 +375,7 @@ def _check_keys(path: Path, data: dict[str, Any]) -> None:
                 f"{path}: policy_kwargs holds {', '.join(map(repr, extra[:8]))}; cathlog "
                 f"rebuilds policies from {', '.join(_POLICY_KWARGS)} only: refused"
             )
+        _check_policy_kwargs(path, kwargs)
 
 
 def _meta(path: Path, archive: zipfile.ZipFile) -> dict[str, Any]:
@@ -564,4 +599,5 @@ def _policy_kwargs(path: Path, entry: dict[str, Any]) -> dict[str, Any]:
                 f"{path}: policy_kwargs.{key} = {str(value)[:60]!r} cannot be rebuilt without "
                 "unpickling it; the checkpoint is refused"
             )
+    _check_policy_kwargs(path, out)
     return out

@@ -167,3 +167,22 @@ def test_a_td3_checkpoint_with_action_noise_loads_safely(tmp_path):
     ckpt = load_checkpoint(tmp_path / "td3.zip")
     assert ckpt.info.learner == "td3" and ckpt.info.algorithm == "td3"
     assert ckpt.model.action_noise is None
+
+
+@pytest.mark.parametrize(
+    "key, value, expected",
+    [
+        ("critic_layer_norm", "yes", "expected bool"),
+        ("use_sde", 1, "expected bool"),
+        ("n_critics", True, "expected int"),
+        ("net_arch", [64, "64"], "expected a list of positive layer widths"),
+        ("net_arch", {"pi": [8], "qf": [-1]}, "expected a list of positive layer widths"),
+    ],
+)
+def test_policy_kwargs_of_the_wrong_type_are_refused(checkpoint, tmp_path, key, value, expected):
+    # a string where a flag belongs would be taken as true and build another network
+    bad = _rewrite(
+        checkpoint, tmp_path / "kwargs.zip", lambda d: d["policy_kwargs"].update({key: value})
+    )
+    with pytest.raises(CheckpointError, match=rf"policy_kwargs\.{key} is .*{expected}.*altered"):
+        load_checkpoint(bad)
