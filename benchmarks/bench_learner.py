@@ -33,6 +33,13 @@ junction (> 0: the tip enters the route's daughter).
 ``alone EVAL.mcap|DIR ...`` prints how each evaluation alone ended: successes, the failures by
 kind and the tip's last vessel, the share of steps turning by |a_rot| > 0.9.
 
+``limit CHECKPOINT [--episodes 30] [--stochastic]`` plays a checkpoint's policy (no expert, on
+the env it trained on) and, for each episode that ends at the 20-step limit, prints the critic's
+value of the last step, Q(s_19, a_19), beside the two targets it could have been trained
+towards: the termination, r_19, and the bootstrap, r_19 + gamma Q'(s_20, pi(s_20)), where s_20
+(step fraction 1.0) is a state no stored transition starts from (``TrainConfig.
+time_limit_bootstrap``, docs/learning.md section 6).
+
 ``table`` prints one row per run for the ablation table of ``docs/learning.md``: variant (the
 TrainConfig fields that differ from the defaults), seed, training success, last 50, episodes
 to convergence (``>N``: censored), interventions per episode over the last 50, and the final
@@ -53,6 +60,7 @@ import pandas as pd
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from cathlog import constants as K
 from cathlog.record.reader import read_episodes, read_steps
 from cathlog.sim.catalog import load_phantom
 from cathlog.train.config import TrainConfig, load_train_config
@@ -316,6 +324,63 @@ def alone(paths: list[str]) -> None:
         )
 
 
+def limit(checkpoint: Path, episodes: int, stochastic: bool) -> None:
+    """Q at the time limit: the last step's value against the termination's and the
+    bootstrap's targets, for the episodes of a checkpoint's policy that end there."""
+    import torch
+
+    from cathlog.train.checkpoint import load_checkpoint
+    from cathlog.train.config import train_config_from_dict
+    from cathlog.train.envs import make_train_env
+
+    ckpt = load_checkpoint(checkpoint)
+    config = train_config_from_dict(ckpt.info.config)
+    model = ckpt.model
+    env = make_train_env(config, expert=False)
+
+    def q(obs: np.ndarray, act: np.ndarray) -> float:
+        o = torch.as_tensor(obs[None], dtype=torch.float32)
+        a = torch.as_tensor(act[None], dtype=torch.float32)
+        with torch.no_grad():
+            return min(float(v) for v in model.critic_target(o, a))
+
+    rows = []
+    for ep in range(episodes):
+        obs, _ = env.reset(seed=7_000_000 + ep)
+        first = None
+        while True:
+            act, _ = model.predict(obs, deterministic=not stochastic)
+            q_here = q(obs, act)
+            first = q_here if first is None else first
+            obs, reward, terminated, truncated, info = env.step(act)
+            if terminated or truncated:
+                break
+        if not truncated:
+            continue
+        q_after = q(obs, model.predict(obs, deterministic=True)[0])
+        rows.append((first, q_here, reward, q_after, reward + config.gamma * q_after))
+        print(
+            f"episode {ep}: tip in {info.get(K.INFO_VESSEL, '?')}, Q(s_0) {first:8.1f}, "
+            f"Q(s_19, a_19) {q_here:8.1f}; targets: terminal {reward:7.1f}, bootstrapped "
+            f"{rows[-1][4]:8.1f} (Q'(s_20) {q_after:8.1f})"
+        )
+    env.close()
+    kind = "stochastic" if stochastic else "deterministic"
+    print(
+        f"{checkpoint} ({config.algo}, time_limit_bootstrap={config.time_limit_bootstrap}): "
+        f"{len(rows)} of {episodes} {kind} episodes end at the time limit",
+        end="",
+    )
+    if rows:
+        m = np.mean(rows, axis=0)
+        print(
+            f"; mean Q(s_19, a_19) {m[1]:.1f}, terminal target {m[2]:.1f}, bootstrapped "
+            f"target {m[4]:.1f}, Q'(s_20) {m[3]:.1f}"
+        )
+    else:
+        print()
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -329,12 +394,19 @@ def main() -> None:
     m.add_argument("--ahead-mm", type=float, default=8.0)
     a = sub.add_parser("alone")
     a.add_argument("paths", nargs="+", help="eval.mcap files or folders holding them")
+    lim = sub.add_parser("limit")
+    lim.add_argument("checkpoint", type=Path)
+    lim.add_argument("--episodes", type=int, default=30)
+    lim.add_argument("--stochastic", action="store_true", help="sample the policy's actions")
     p = sub.add_parser("plot")
     p.add_argument("runs", nargs="+")
     p.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
     if args.cmd == "mirror":
         mirror(args.phantom, args.ahead_mm)
+        return
+    if args.cmd == "limit":
+        limit(args.checkpoint, args.episodes, args.stochastic)
         return
     if args.cmd == "alone":
         alone(args.paths)

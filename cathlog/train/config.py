@@ -161,10 +161,15 @@ class TrainConfig:
     # dataset holds single observations. 0: the configuration's own (AlgorithmSpec.obs_history:
     # 1, sac-hil 2), resolved on construction, so the recorded config holds the value used
     obs_history: int = 0
-    # the 20-step limit: True = a time-limit truncation that bootstraps (SB3's default,
-    # handle_timeout_termination); False = the episode ends there, as the paper's robot sees
-    # it (its step fraction is in the observation, so either is Markov)
-    time_limit_bootstrap: bool = True
+    # the 20-step limit: False = the episode ends there for the critic, as the paper's robot
+    # sees it (III-A: "terminated with a penalty of -150 when ... step count exceeded 20");
+    # True = a time-limit truncation that bootstraps (SB3's handle_timeout_termination). True
+    # is wrong here: no transition starts from a state with step fraction 1.0, so V(s_20) is
+    # the critic's extrapolation of s_19, and -150 + gamma V(s_20) either feeds on itself
+    # (td3, tuning seed 1000: Q(s_19) ~ Q(s_20) ~ -2,350 against an earned -136) or cancels
+    # the penalty (sac-hil: Q(s_19) = +83 one step before a -160 time limit); docs/learning.md
+    # section 6. The shared learner of every configuration
+    time_limit_bootstrap: bool = False
 
     # --- the hybrid reward, paper eq. 3 and 14-16: R = w_SAC r_env + w_GAIL r_GAIL + eps ---
     warmup_episodes: int = 50  # Algorithm 1: episodes < 50 are pure SAC (R = r_env)
@@ -488,13 +493,13 @@ def train_config_from_dict(data: dict[str, Any]) -> TrainConfig:
     if isinstance(data, dict):
         # fields added with a new default: a config saved before them ran without them, so a
         # resumed run, an experiment's saved plan and the tools that read old runs keep the
-        # learner it had (SB3's plain critics), not today's default
+        # learner it had (SB3's plain critics, the time limit bootstrapped), not today's default
         data = {**LEGACY_VALUES, **data}
     return from_dict(TrainConfig, data, where="train config")
 
 
 # the value of a field for a train config saved before the field existed
-LEGACY_VALUES: dict[str, Any] = {"critic_layer_norm": False}
+LEGACY_VALUES: dict[str, Any] = {"critic_layer_norm": False, "time_limit_bootstrap": True}
 
 
 def load_train_config(path: str | Path) -> TrainConfig:

@@ -206,31 +206,38 @@ def test_sac_hil_trains_with_a_selective_expert_and_logs_the_learner(tmp_path):
 
 
 def test_the_shared_learner_knobs_reach_sb3_and_bad_values_name_the_field(tmp_path):
+    from cathlog.train.envs import make_train_env
     from cathlog.train.run import build_model
     from cathlog.train.schedule import TrainClock
 
-    config = tiny_config(
-        tmp_path, "sac", time_limit_bootstrap=False, reward_scale=0.1, ent_coef_init=0.05
-    )
-    from cathlog.train.envs import make_train_env
+    def truncated_batch(model):
+        for _ in range(3):
+            model.replay_buffer.add(
+                np.zeros((1, 12), np.float32),
+                np.zeros((1, 12), np.float32),
+                np.zeros((1, 2), np.float32),
+                np.array([10.0]),
+                np.array([True]),
+                [{"TimeLimit.truncated": True}],
+            )
+        return model.replay_buffer.sample(8)
 
+    # the default: the 20-step limit ends the episode for the critic, as the paper's does
+    config = tiny_config(tmp_path, "sac", reward_scale=0.1, ent_coef_init=0.05)
+    assert config.time_limit_bootstrap is False
     env = make_train_env(config)
     model = build_model(config, env, None, TrainClock())
     assert model.replay_buffer.handle_timeout_termination is False
     assert model.replay_buffer.reward_scale == 0.1
     assert math.isclose(float(model.log_ent_coef.exp()), 0.05, rel_tol=1e-6)
-    for _ in range(3):
-        model.replay_buffer.add(
-            np.zeros((1, 12), np.float32),
-            np.zeros((1, 12), np.float32),
-            np.zeros((1, 2), np.float32),
-            np.array([10.0]),
-            np.array([True]),
-            [{"TimeLimit.truncated": True}],
-        )
-    batch = model.replay_buffer.sample(8)
+    batch = truncated_batch(model)
     assert torch.allclose(batch.rewards, torch.full_like(batch.rewards, 1.0))
-    assert torch.all(batch.dones == 1.0)  # the time limit ends the episode for the critic
+    assert torch.all(batch.dones == 1.0)  # no bootstrap from the state after the limit
+    # time_limit_bootstrap=true: SB3's timeout handling, the truncation bootstraps
+    boot = build_model(
+        tiny_config(tmp_path, "sac", time_limit_bootstrap=True), env, None, TrainClock()
+    )
+    assert torch.all(truncated_batch(boot).dones == 0.0)
     env.close()
     with pytest.raises(ConfigError, match="ent_coef_init"):
         tiny_config(tmp_path, "sac", ent_coef_init=0.0)

@@ -57,10 +57,12 @@ def tiny_image_config(out: Path):
         correction_start=1,
         checkpoint_every=0,
         progress=False,
-        # the learner the digests were pinned with (SB3's: one gradient step, plain critics);
-        # the defaults since (4, layer-normed) change learning by design, not the speed work
+        # the learner the digests were pinned with (SB3's: one gradient step, plain critics,
+        # the time limit bootstrapped); the defaults since (4, layer-normed, the limit a
+        # termination) change learning by design, not the speed work
         gradient_steps=1,
         critic_layer_norm=False,
+        time_limit_bootstrap=True,
     )
 
 

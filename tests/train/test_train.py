@@ -194,13 +194,18 @@ def test_a_config_saved_before_critic_layer_norm_keeps_the_plain_critics(tmp_pat
     from cathlog.train.config import load_train_config
 
     config = tiny_config(tmp_path)
-    assert config.critic_layer_norm and config.gradient_steps == 4  # today's shared learner
+    # today's shared learner
+    assert config.critic_layer_norm and config.gradient_steps == 4
+    assert config.time_limit_bootstrap is False
     old = config.to_dict()
-    del old["critic_layer_norm"]  # as train-config.json was written before the field
+    # as train-config.json was written before the fields
+    del old["critic_layer_norm"], old["time_limit_bootstrap"]
     (tmp_path / "old.json").write_text(json.dumps(old))
-    assert load_train_config(tmp_path / "old.json").critic_layer_norm is False
+    loaded = load_train_config(tmp_path / "old.json")
+    assert loaded.critic_layer_norm is False and loaded.time_limit_bootstrap is True
     (tmp_path / "new.json").write_text(json.dumps(config.to_dict()))
-    assert load_train_config(tmp_path / "new.json").critic_layer_norm is True
+    loaded = load_train_config(tmp_path / "new.json")
+    assert loaded.critic_layer_norm is True and loaded.time_limit_bootstrap is False
     # a value that is not a boolean (--set critic_layer_norm=yes) names the setting
     with pytest.raises(
         ConfigError, match=r"critic_layer_norm=\.\.\. must be true or false, got 'yes'"
